@@ -1,0 +1,31 @@
+"""formflight: quadrotor trajectory tracking and leader-follower formation flight with sliding-mode control.
+
+Implements Dou, Wu, Xie et al., "Trajectory tracking and formation control of
+quadrotor UAVs based on modified super twisting sliding mode method", Sci Rep 15,
+24039 (2025): the plant (1)-(5), finite-time disturbance observers (21)-(22),
+the NSTSTSM controller (33)-(34), the formation model (6)-(11) and controller
+(54)-(55), and the STSM, FNTSM and TSM baselines.
+"""
+
+from .controllers import (Bands, ControllerConfig, ControllerKind, FNTSMGains, NSTSTSMGains, STSMGains, TSMGains,
+                          equal_gain_baseline, paper_gains, time_scaled)
+from .disturbances import TABLE6, Disturbance, Segment, constant, from_function, step_sine
+from .engine import simulate, simulate_batch
+from .errors import ConfigError
+from .formation import FollowerSpec, FormationGains
+from .observers import ObserverGains
+from .params import CRAZYFLIE, PAPER, Limits, VehicleParams, preset
+from .result import BatchResult, SimResult
+from .scenario import CommandFilter, Integrator, Scenario, SimConfig, VehicleSpec
+from .trajectories import Axis, Reference, circle, hover, s_curve
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Axis", "Bands", "BatchResult", "CRAZYFLIE", "CommandFilter", "ConfigError", "ControllerConfig",
+    "ControllerKind", "Disturbance", "FNTSMGains", "FollowerSpec", "FormationGains", "Integrator", "Limits",
+    "NSTSTSMGains", "ObserverGains", "PAPER", "Reference", "STSMGains", "Scenario", "Segment", "SimConfig",
+    "SimResult", "TABLE6", "TSMGains", "VehicleParams", "VehicleSpec", "circle", "constant",
+    "equal_gain_baseline", "from_function", "hover", "paper_gains", "preset", "s_curve", "simulate",
+    "simulate_batch", "step_sine", "time_scaled",
+]

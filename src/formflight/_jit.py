@@ -1,0 +1,23 @@
+"""The one place that configures numba for the package.
+
+``FORMFLIGHT_CACHE_DIR`` (or numba's own ``NUMBA_CACHE_DIR``) moves the compiled
+cache, e.g. when the package is installed read-only; by default numba keeps it
+beside the sources or, where they are not writable, in the user's cache folder.
+"""
+
+from __future__ import annotations
+
+import os
+
+if "FORMFLIGHT_CACHE_DIR" in os.environ and "NUMBA_CACHE_DIR" not in os.environ:
+    os.environ["NUMBA_CACHE_DIR"] = os.environ["FORMFLIGHT_CACHE_DIR"]
+
+import numba  # noqa: E402
+
+#: Scalar helpers: compiled once, cached on disk, inlined by LLVM into the kernel.
+jit = numba.njit(cache=True, nogil=True)
+
+
+def jit_parallel(fn):
+    """Compile the batch driver: threads over runs (``prange``), cached on disk."""
+    return numba.njit(cache=True, nogil=True, parallel=True)(fn)

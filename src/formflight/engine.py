@@ -1,0 +1,206 @@
+"""The fixed-step engine: packs scenarios, runs the compiled closed loop, returns results.
+
+``simulate(scenario)`` runs one scenario; ``simulate_batch(scenarios)`` runs many
+scenarios of the same shape (same vehicles, formation topology and engine
+settings; parameters, gains, initial states, references and disturbances may
+differ) together on a batch axis, threads over runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import layout as L
+from .controllers import ControllerKind
+from .errors import ConfigError
+from .result import STATE_NAMES, STATUS_TEXT, BatchResult, SimResult
+from .scenario import FilterKind, Integrator, Scenario, to_plain
+
+
+@dataclass
+class Packed:
+    """The engine's arrays for a batch (axis order (run, vehicle, field))."""
+
+    x0: np.ndarray
+    pp: np.ndarray
+    mp: np.ndarray
+    ci: np.ndarray
+    g: np.ndarray
+    ref: np.ndarray
+    dist: np.ndarray
+    dsamp: np.ndarray
+
+
+def _shape_key(s: Scenario) -> tuple:
+    roots, _ = s.roots()
+    return (tuple(v.name for v in s.vehicles), tuple(roots),
+            tuple(-1 if v.follower is None else s.index(v.follower.leader) for v in s.vehicles),
+            tuple(v.controller.kind for v in s.vehicles), tuple(v.controller.use_observer for v in s.vehicles),
+            s.sim.dt, s.sim.n_steps, s.sim.integrator, s.sim.control_every, s.sim.record_every,
+            s.sim.divergence_bound, s.sim.command_filter.kind)
+
+
+def pack(scenarios: Sequence[Scenario]) -> Packed:
+    """Build the engine arrays for scenarios of one shape (see module docstring)."""
+    if not scenarios:
+        raise ConfigError("scenarios", [], "at least one scenario")
+    key = _shape_key(scenarios[0])
+    for k, s in enumerate(scenarios):
+        if _shape_key(s) != key:
+            raise ConfigError(f"scenarios[{k}]", s.name, "the same vehicles, topology, controller kinds and "
+                              "engine settings as scenarios[0] in one batch")
+    s0 = scenarios[0]
+    nb, nv = len(scenarios), len(s0.vehicles)
+    nseg = max(1, max(len(d.segments) for s in scenarios for v in s.vehicles for d in v.disturbance))
+    x0 = np.zeros((nb, nv, L.NS))
+    pp = np.zeros((nb, nv, L.NP))
+    mp = np.zeros((nb, nv, L.NP))
+    g = np.zeros((nb, nv, L.NG))
+    ref = np.zeros((nb, nv, 4, L.NR))
+    dist = np.zeros((nb, nv, 6, nseg, L.ND))
+    dist[..., L.D_T0] = np.inf
+    dist[..., L.D_T1] = np.inf
+    ci = np.zeros((nv, L.NI), dtype=np.int64)
+    roots, _ = s0.roots()
+    for i, v in enumerate(s0.vehicles):
+        ci[i, L.I_KIND] = v.controller.kind.code
+        ci[i, L.I_OBS] = 1 if v.controller.use_observer else 0
+        ci[i, L.I_FILT] = L.F_LINEAR if s0.sim.command_filter.kind is FilterKind.LINEAR else L.F_LEVANT
+        ci[i, L.I_LEADER] = -1 if v.follower is None else s0.index(v.follower.leader)
+        ci[i, L.I_ROOT] = roots[i]
+    for b, s in enumerate(scenarios):
+        _, offsets = s.roots()
+        cf = s.sim.command_filter
+        for i, v in enumerate(s.vehicles):
+            pp[b, i] = v.params.as_array()
+            mp[b, i] = v.model_params.as_array()
+            row = g[b, i]
+            v.controller.pack(row)
+            row[L.G_FWN], row[L.G_FZ], row[L.G_FL] = cf.wn, cf.zeta, cf.lipschitz
+            row[L.G_MWN], row[L.G_MZ] = cf.formation_wn, cf.formation_zeta
+            row[L.G_TILT:L.G_U4MAX + 1] = v.limits.as_array()
+            xs = x0[b, i]
+            xs[0:3] = v.position
+            xs[3:6] = v.attitude
+            xs[6:9] = v.velocity
+            xs[9:12] = v.rates
+            xs[L.XHAT:L.XHAT + 6] = xs[6:12]
+            xs[L.FILT] = v.attitude[0]
+            xs[L.FILT + 3] = v.attitude[1]
+            if v.follower is not None:
+                fs = v.follower
+                fg = fs.gains
+                row[L.G_CM:L.G_CM + 3] = fg.c_m
+                row[L.G_KM1:L.G_KM1 + 3] = fg.k_m1
+                row[L.G_KM2:L.G_KM2 + 3] = fg.k_m2
+                row[L.G_KM3:L.G_KM3 + 3] = fg.k_m3
+                row[L.G_BM] = fg.band
+                row[L.G_LXD], row[L.G_LYD], row[L.G_PSIRD] = fs.lam_x, fs.lam_y, fs.psi_rel
+                row[L.G_DZ] = offsets[i]
+                xs[L.POSE:L.POSE + 3] = (v.position[0], v.position[1], v.attitude[2])
+            else:
+                ref[b, i] = v.reference.packed()  # type: ignore[union-attr]
+            for j, d in enumerate(v.disturbance):
+                for k, seg in enumerate(d.segments):
+                    dist[b, i, j, k] = seg.row()
+    dsamp = _sample_functions(scenarios)
+    return Packed(x0, pp, mp, ci, g, ref, dist, dsamp)
+
+
+def _sample_functions(scenarios: Sequence[Scenario]) -> np.ndarray:
+    s0 = scenarios[0]
+    nv = len(s0.vehicles)
+    funcs = [[d.function for d in v.disturbance] for v in s0.vehicles]
+    if not any(f is not None for row in funcs for f in row):
+        return np.zeros((0, nv, 6))
+    for s in scenarios[1:]:
+        if [[d.function for d in v.disturbance] for v in s.vehicles] != funcs:
+            raise ConfigError("disturbance.function", "differs between runs",
+                              "the same user functions in every run of a batch")
+    n = s0.sim.n_steps
+    th = np.arange(2 * n + 1) * (s0.sim.dt / 2)
+    out = np.zeros((2 * n + 1, nv, 6))
+    for i, row in enumerate(funcs):
+        for j, f in enumerate(row):
+            if f is not None:
+                vals = np.array([float(f(t)) for t in th])
+                if not np.all(np.isfinite(vals)):
+                    bad = th[~np.isfinite(vals)][0]
+                    raise ConfigError(f"vehicle.{s0.vehicles[i].name}.disturbance[{j}]", f"f({bad:g}) = nan/inf",
+                                      "finite values on [0, t_final]")
+                out[:, i, j] = vals
+    return out
+
+
+def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float], None] | None = None,
+                   chunk_steps: int | None = None) -> BatchResult:
+    """Run scenarios of one shape together and return one :class:`SimResult` per scenario.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+    progress : callable, optional
+        Called with the completed fraction (0-1) after each chunk of steps.
+    chunk_steps : int, optional
+        Steps per kernel call (default: all at once, or about 1/50 of the run with ``progress``).
+    """
+    from .kernel import run_batch
+
+    packed = pack(scenarios)
+    s0 = scenarios[0]
+    sim = s0.sim
+    n = sim.n_steps
+    nrec = n // sim.record_every + 1
+    nb, nv = packed.x0.shape[:2]
+    x = packed.x0.copy()
+    held = np.zeros((nb, nv, L.NH))
+    rec_state = np.full((nb, nrec, nv, L.NS), np.nan)
+    rec_aux = np.full((nb, nrec, nv, L.NA), np.nan)
+    status = np.zeros((nb, 4), dtype=np.int64)
+    method = 0 if sim.integrator is Integrator.RK4 else 1
+    if chunk_steps is None:
+        chunk_steps = max(1, n // 50) if progress is not None else n
+    k0 = 0
+    while True:
+        k1 = min(n, k0 + chunk_steps)
+        run_batch(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist, packed.dsamp,
+                  sim.dt, k0, k1, n, sim.control_every, sim.record_every, method, sim.divergence_bound,
+                  rec_state, rec_aux, status)
+        if progress is not None:
+            progress(k1 / n)
+        if k1 >= n or np.all(status[:, 0] != L.S_OK):
+            break
+        k0 = k1
+    time = np.arange(nrec) * sim.dt * sim.record_every
+    runs = []
+    for b, s in enumerate(scenarios):
+        st = status[b]
+        code = int(st[0])
+        message, t_div = "ok", None
+        if code != L.S_OK:
+            t_div = float(st[1] * sim.dt)
+            message = (f"{STATUS_TEXT[code]} at t = {t_div:.6g} s (step {int(st[1])}, dt = {sim.dt:g} s): "
+                       f"vehicle {s.vehicles[int(st[2])].name!r}, state {STATE_NAMES[int(st[3])]}")
+        runs.append(SimResult(time=time, vehicles=tuple(v.name for v in s.vehicles), state=rec_state[b],
+                              aux=rec_aux[b], config=resolved_config(s), seed=s.seed,
+                              status="ok" if code == L.S_OK else STATUS_TEXT[code], message=message,
+                              arm_lengths=packed.pp[b, :, L.P_L].copy(), diverged_at=t_div))
+    return BatchResult(runs)
+
+
+def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = None) -> SimResult:
+    """Run one scenario; the result's ``status``/``message`` say whether (and where) it diverged."""
+    return simulate_batch([scenario], progress=progress).runs[0]
+
+
+def resolved_config(s: Scenario) -> dict:
+    """The full configuration of a scenario as plain data (recorded in every result)."""
+    cfg = to_plain(s)
+    assert isinstance(cfg, dict)
+    cfg["sim"]["n_steps"] = s.sim.n_steps
+    cfg["sim"]["control_period"] = s.sim.control_period
+    cfg["controller_kinds"] = {v.name: ControllerKind(v.controller.kind).value for v in s.vehicles}
+    return cfg

@@ -1,0 +1,407 @@
+"""The compiled closed loop: one vehicle's controller update and state derivative, and the batch driver.
+
+Everything here works on the packed arrays of :mod:`formflight.layout`; the
+engine (:mod:`formflight.engine`) builds them from the configuration objects and
+turns the recordings into a :class:`formflight.result.SimResult`.
+
+Timing model. The controller outputs (thrust, torques, the command filter's
+input phi_d/theta_d from (4), and the formation output u_m of (55)) are computed
+at update instants and held (zero-order hold) until the next update. Between
+updates every continuous state (plant (1)-(2), observers (21), the integrators
+z of (34) and z_m, integral of e_m of (54)-(55), command filters, follower
+reference poses (6)) advances together with fixed-step RK4 (or explicit Euler),
+the integrator rates being evaluated at every stage.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import prange
+
+from . import layout as L
+from ._jit import jit, jit_parallel
+from .controllers import integrator_rate, law_term, sliding_variable
+from .disturbances import disturbance_eval
+from .dynamics import applied_input, attitude_from_virtual, drift, input_gain
+from .formation import formation_integrator_rate, formation_law, relative_position
+from .mathfn import sig, sign
+from .observers import observer_rates
+from .trajectories import axis_eval
+
+# Levant's second-order robust exact differentiator coefficients (Levant 2003).
+LEV0 = 1.1
+LEV1 = 1.5
+LEV2 = 2.0
+NWK = 48  # scratch floats per call
+
+
+@jit
+def reference_at(t, i, X, ci, g, ref, held, r):
+    """Reference of vehicle i at time t into ``r[0:12]``: pos(3), vel(3), acc(3), psi, psi', psi''.
+
+    A vehicle without a leader follows its own trajectory. A follower's
+    horizontal reference is its reference pose (6) driven by the held u_m: the
+    velocity is exact, the acceleration uses the formation output filter's rate;
+    its altitude is the root's z_d plus its offset.
+    """
+    leader = ci[i, L.I_LEADER]
+    if leader < 0:
+        for a in range(3):
+            p, v, acc = axis_eval(ref[i, a], t)
+            r[a] = p
+            r[3 + a] = v
+            r[6 + a] = acc
+        p, v, acc = axis_eval(ref[i, 3], t)
+        r[9] = p
+        r[10] = v
+        r[11] = acc
+        return
+    x = X[i]
+    root = ci[i, L.I_ROOT]
+    psr = x[L.POSE + 2]
+    c = math.cos(psr)
+    s = math.sin(psr)
+    vx = held[i, L.H_UM]
+    vy = held[i, L.H_UM + 1]
+    w = held[i, L.H_UM + 2]
+    dvx = x[L.UMF + 1]
+    dvy = x[L.UMF + 3]
+    dw = x[L.UMF + 5]
+    pz, vz, az = axis_eval(ref[root, 2], t)
+    r[0] = x[L.POSE]
+    r[1] = x[L.POSE + 1]
+    r[2] = pz + g[i, L.G_DZ]
+    r[3] = c * vx - s * vy
+    r[4] = s * vx + c * vy
+    r[5] = vz
+    r[6] = c * dvx - s * dvy + w * (-s * vx - c * vy)
+    r[7] = s * dvx + c * dvy + w * (c * vx - s * vy)
+    r[8] = az
+    r[9] = psr
+    r[10] = w
+    r[11] = dw
+
+
+@jit
+def formation_errors(i, X, ci, g, out):
+    """lam_x, lam_y, e_psi (7) and e_m (10) of follower i into ``out[0:6]``; returns the leader index."""
+    j = ci[i, L.I_LEADER]
+    x = X[i]
+    xl = X[j]
+    lx, ly = relative_position(xl[0], xl[1], xl[5], x[L.POSE], x[L.POSE + 1])
+    epsi = x[L.POSE + 2] - xl[5]
+    out[0] = lx
+    out[1] = ly
+    out[2] = epsi
+    out[3] = lx - g[i, L.G_LXD]
+    out[4] = ly - g[i, L.G_LYD]
+    out[5] = epsi - g[i, L.G_PSIRD]
+    return j
+
+
+@jit
+def attitude_reference(x, gi, fkind, cmd_phi, cmd_theta, r, ar):
+    """Attitude reference (value, rate, acceleration) for phi, theta (command filter) and psi (r).
+
+    Writes ``ar = [phi, theta, psi, phi', theta', psi', phi'', theta'', psi'']``.
+    Linear filter: ``y0'' = wn^2 (cmd - y0) - 2 zeta wn y0'``; Levant: its three states.
+    """
+    wn = gi[L.G_FWN]
+    zt = gi[L.G_FZ]
+    for a in range(2):
+        base = L.FILT + 3 * a
+        cmd = cmd_phi if a == 0 else cmd_theta
+        if fkind == L.F_LINEAR:
+            ar[a] = x[base]
+            ar[3 + a] = x[base + 1]
+            ar[6 + a] = wn * wn * (cmd - x[base]) - 2.0 * zt * wn * x[base + 1]
+        else:
+            ar[a] = x[base]
+            ar[3 + a] = x[base + 1]
+            ar[6 + a] = x[base + 2]
+    ar[2] = r[9]
+    ar[5] = r[10]
+    ar[8] = r[11]
+
+
+@jit
+def true_disturbance(t, hidx, i, dist, dsamp, j):
+    """The disturbance acting on channel j of vehicle i (segments plus sampled callable)."""
+    d = disturbance_eval(dist[i, j], t)
+    if dsamp.shape[0] > 0:
+        d += dsamp[hidx, i, j]
+    return d
+
+
+@jit
+def vehicle_update(t, hidx, i, X, mp, ci, g, ref, dist, dsamp, held, aux, wk):
+    """Controller update of vehicle i at time t: writes ``held[i]`` and ``aux[i]``.
+
+    Order: the formation law (54)-(55) (followers), the reference, the position
+    rows of (34) (or a baseline) giving ``[ux, uy, uz]``, attitude extraction (4),
+    the attitude rows giving ``u2, u3, u4``; limits applied last.
+    """
+    x = X[i]
+    p = mp[i]
+    gi = g[i]
+    ai = aux[i]
+    hi = held[i]
+    if ci[i, L.I_LEADER] >= 0:
+        fe = wk[24:30]
+        j = formation_errors(i, X, ci, g, fe)
+        xl = X[j]
+        cl = math.cos(xl[5])
+        sl = math.sin(xl[5])
+        vlx = xl[6] * cl + xl[7] * sl
+        vly = -xl[6] * sl + xl[7] * cl
+        wl = xl[11]
+        fm = wk[30:33]
+        fm[0] = wl * fe[1] + vlx
+        fm[1] = -wl * fe[0] + vly
+        fm[2] = -wl
+        formation_law(fe[3:6], x[L.IEM:L.IEM + 3], x[L.ZM:L.ZM + 3], fm, fe[2], gi[L.G_CM:L.G_CM + 3],
+                      gi[L.G_KM1:L.G_KM1 + 3], gi[L.G_KM3:L.G_KM3 + 3], gi[L.G_BM], hi[L.H_UM:L.H_UM + 3],
+                      ai[L.A_SM:L.A_SM + 3])
+        for a in range(3):
+            ai[L.A_LAM + a] = fe[a]
+            ai[L.A_EM + a] = fe[3 + a]
+            ai[L.A_UM + a] = hi[L.H_UM + a]
+    r = wk[0:12]
+    reference_at(t, i, X, ci, g, ref, held, r)
+    f = wk[12:18]
+    b = wk[18:24]
+    drift(x, p, f)
+    input_gain(p, b)
+    obs = 1.0 if ci[i, L.I_OBS] == 1 else 0.0
+    kind = ci[i, L.I_KIND]
+    pq = gi[L.G_PQ]
+    ga = gi[L.G_A]
+    g1 = gi[L.G_G1]
+    gr = gi[L.G_R]
+    eps = gi[L.G_EPS]
+    for j in range(3):
+        e1 = x[j] - r[j]
+        e2 = x[6 + j] - r[3 + j]
+        w, s = law_term(kind, e1, e2, x[L.ZI + j], gi[L.G_SURF + j], gi[L.G_K1 + j], gi[L.G_K2 + j],
+                        gi[L.G_K3 + j], pq, ga, g1, gr, eps, gi[L.G_BE + j], gi[L.G_BS + j])
+        hi[L.H_V + j] = -f[j] + r[6 + j] - obs * x[L.DHAT + j] + w
+        ai[L.A_S + j] = s
+    u1, phd, thd = attitude_from_virtual(hi[L.H_V], hi[L.H_V + 1], hi[L.H_V + 2], r[9], p[L.P_M], p[L.P_G],
+                                         gi[L.G_TILT], gi[L.G_UZF])
+    u1 = min(max(u1, gi[L.G_U1MIN]), gi[L.G_U1MAX])
+    hi[L.H_ATTCMD] = phd
+    hi[L.H_ATTCMD + 1] = thd
+    ar = wk[33:42]
+    attitude_reference(x, gi, ci[i, L.I_FILT], phd, thd, r, ar)
+    hi[L.H_U] = u1
+    for a in range(3):
+        j = 3 + a
+        e1 = x[j] - ar[a]
+        e2 = x[6 + j] - ar[3 + a]
+        w, s = law_term(kind, e1, e2, x[L.ZI + j], gi[L.G_SURF + j], gi[L.G_K1 + j], gi[L.G_K2 + j],
+                        gi[L.G_K3 + j], pq, ga, g1, gr, eps, gi[L.G_BE + j], gi[L.G_BS + j])
+        u = (-f[j] + ar[6 + a] - obs * x[L.DHAT + j] + w) / b[j]
+        lim = gi[L.G_U23MAX] if a < 2 else gi[L.G_U4MAX]
+        hi[L.H_U + 1 + a] = min(max(u, -lim), lim)
+        ai[L.A_S + j] = s
+    for a in range(4):
+        ai[L.A_U + a] = hi[L.H_U + a]
+    for a in range(3):
+        ai[L.A_V + a] = hi[L.H_V + a]
+        ai[L.A_RP + a] = r[a]
+        ai[L.A_RV + a] = r[3 + a]
+        ai[L.A_RA + a] = r[6 + a]
+        ai[L.A_AR + a] = ar[a]
+        ai[L.A_ARV + a] = ar[3 + a]
+        ai[L.A_ARA + a] = ar[6 + a]
+    ai[L.A_ATTCMD] = phd
+    ai[L.A_ATTCMD + 1] = thd
+    for j in range(6):
+        ai[L.A_D + j] = true_disturbance(t, hidx, i, dist, dsamp, j)
+
+
+@jit
+def vehicle_derivative(t, hidx, i, X, pp, mp, ci, g, ref, dist, dsamp, held, dX, wk):
+    """Rates of vehicle i's closed-loop state at time t with the held outputs: writes ``dX[i]``."""
+    x = X[i]
+    dx = dX[i]
+    gi = g[i]
+    u = held[i, L.H_U:L.H_U + 4]
+    f = wk[12:18]
+    bu = wk[18:24]
+    # plant (1)-(2) with the true parameters
+    drift(x, pp[i], f)
+    applied_input(x, u, pp[i], bu)
+    for j in range(6):
+        dx[j] = x[6 + j]
+        dx[6 + j] = f[j] + bu[j] + true_disturbance(t, hidx, i, dist, dsamp, j)
+    # observer (21) with the model parameters and the applied input
+    drift(x, mp[i], f)
+    applied_input(x, u, mp[i], bu)
+    gd = gi[L.G_GD]
+    for j in range(6):
+        a, b = observer_rates(x[L.XHAT + j], x[6 + j], f[j] + bu[j], x[L.DHAT + j], gi[L.G_KD1 + j],
+                              gi[L.G_KD2 + j], gd)
+        dx[L.XHAT + j] = a
+        dx[L.DHAT + j] = b
+    # reference and controller integrators z' = -k2 sign(s)
+    r = wk[0:12]
+    reference_at(t, i, X, ci, g, ref, held, r)
+    kind = ci[i, L.I_KIND]
+    fkind = ci[i, L.I_FILT]
+    pq = gi[L.G_PQ]
+    for j in range(6):
+        if j < 3:
+            e1 = x[j] - r[j]
+            e2 = x[6 + j] - r[3 + j]
+        elif j < 5:
+            base = L.FILT + 3 * (j - 3)
+            e1 = x[j] - x[base]
+            e2 = x[6 + j] - x[base + 1]
+        else:
+            e1 = x[5] - r[9]
+            e2 = x[11] - r[10]
+        s = sliding_variable(kind, e1, e2, gi[L.G_SURF + j], pq, gi[L.G_A], gi[L.G_G1])
+        dx[L.ZI + j] = integrator_rate(kind, s, gi[L.G_K2 + j], gi[L.G_BS + j])
+    # attitude command filter
+    wn = gi[L.G_FWN]
+    zt = gi[L.G_FZ]
+    for a in range(2):
+        base = L.FILT + 3 * a
+        cmd = held[i, L.H_ATTCMD + a]
+        if fkind == L.F_LINEAR:
+            dx[base] = x[base + 1]
+            dx[base + 1] = wn * wn * (cmd - x[base]) - 2.0 * zt * wn * x[base + 1]
+            dx[base + 2] = 0.0
+        else:
+            lip = gi[L.G_FL]
+            v0 = -LEV2 * lip ** (1.0 / 3.0) * sig(x[base] - cmd, 2.0 / 3.0) + x[base + 1]
+            v1 = -LEV1 * math.sqrt(lip) * sig(x[base + 1] - v0, 0.5) + x[base + 2]
+            dx[base] = v0
+            dx[base + 1] = v1
+            dx[base + 2] = -LEV0 * lip * sign(x[base + 2] - v1)
+    # formation: reference pose (6), integral of e_m, z_m, output filter
+    if ci[i, L.I_LEADER] >= 0:
+        vx = held[i, L.H_UM]
+        vy = held[i, L.H_UM + 1]
+        w = held[i, L.H_UM + 2]
+        psr = x[L.POSE + 2]
+        dx[L.POSE] = vx * math.cos(psr) - vy * math.sin(psr)
+        dx[L.POSE + 1] = vx * math.sin(psr) + vy * math.cos(psr)
+        dx[L.POSE + 2] = w
+        fe = wk[24:30]
+        formation_errors(i, X, ci, g, fe)
+        mwn = gi[L.G_MWN]
+        mz = gi[L.G_MZ]
+        for a in range(3):
+            dx[L.IEM + a] = fe[3 + a]
+            sm = fe[3 + a] + gi[L.G_CM + a] * x[L.IEM + a]
+            dx[L.ZM + a] = formation_integrator_rate(sm, gi[L.G_KM2 + a], gi[L.G_BM])
+            y0 = x[L.UMF + 2 * a]
+            y1 = x[L.UMF + 2 * a + 1]
+            dx[L.UMF + 2 * a] = y1
+            dx[L.UMF + 2 * a + 1] = mwn * mwn * (held[i, L.H_UM + a] - y0) - 2.0 * mz * mwn * y1
+    else:
+        for k in range(L.POSE, L.NS):
+            dx[k] = 0.0
+
+
+@jit
+def derivative_all(t, hidx, X, pp, mp, ci, g, ref, dist, dsamp, held, dX, wk):
+    """Rates of every vehicle's closed-loop state."""
+    for i in range(X.shape[0]):
+        vehicle_derivative(t, hidx, i, X, pp, mp, ci, g, ref, dist, dsamp, held, dX, wk)
+
+
+@jit
+def update_all(t, hidx, X, mp, ci, g, ref, dist, dsamp, held, aux, wk):
+    for i in range(X.shape[0]):
+        vehicle_update(t, hidx, i, X, mp, ci, g, ref, dist, dsamp, held, aux, wk)
+
+
+@jit
+def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
+            bound, rec_state, rec_aux, status):
+    """Advance one run from global step k0 to k1 (records at multiples of rec_every, k1 included if final)."""
+    nv = X.shape[0]
+    ns = X.shape[1]
+    wk = np.empty(NWK)
+    aux = np.zeros((nv, L.NA))
+    held_scratch = np.empty_like(held)
+    k1_ = np.empty_like(X)
+    k2_ = np.empty_like(X)
+    k3_ = np.empty_like(X)
+    k4_ = np.empty_like(X)
+    xs = np.empty_like(X)
+    for k in range(k0, k1 + 1):
+        if k == k1 and k1 != nsteps:
+            break
+        t = k * dt
+        hidx = 2 * k
+        updated = False
+        if k % ctrl_every == 0:
+            update_all(t, hidx, X, mp, ci, g, ref, dist, dsamp, held, aux, wk)
+            updated = True
+        if k % rec_every == 0:
+            if not updated:
+                held_scratch[:, :] = held
+                update_all(t, hidx, X, mp, ci, g, ref, dist, dsamp, held_scratch, aux, wk)
+                for i in range(nv):
+                    for a in range(4):
+                        aux[i, L.A_U + a] = held[i, L.H_U + a]
+                    for a in range(3):
+                        aux[i, L.A_V + a] = held[i, L.H_V + a]
+                        aux[i, L.A_UM + a] = held[i, L.H_UM + a]
+                    aux[i, L.A_ATTCMD] = held[i, L.H_ATTCMD]
+                    aux[i, L.A_ATTCMD + 1] = held[i, L.H_ATTCMD + 1]
+            ir = k // rec_every
+            rec_state[ir] = X
+            rec_aux[ir] = aux
+        if k == nsteps:
+            break
+        if method == 0:
+            derivative_all(t, hidx, X, pp, mp, ci, g, ref, dist, dsamp, held, k1_, wk)
+            for i in range(nv):
+                for j in range(ns):
+                    xs[i, j] = X[i, j] + 0.5 * dt * k1_[i, j]
+            derivative_all(t + 0.5 * dt, hidx + 1, xs, pp, mp, ci, g, ref, dist, dsamp, held, k2_, wk)
+            for i in range(nv):
+                for j in range(ns):
+                    xs[i, j] = X[i, j] + 0.5 * dt * k2_[i, j]
+            derivative_all(t + 0.5 * dt, hidx + 1, xs, pp, mp, ci, g, ref, dist, dsamp, held, k3_, wk)
+            for i in range(nv):
+                for j in range(ns):
+                    xs[i, j] = X[i, j] + dt * k3_[i, j]
+            derivative_all(t + dt, hidx + 2, xs, pp, mp, ci, g, ref, dist, dsamp, held, k4_, wk)
+            for i in range(nv):
+                for j in range(ns):
+                    X[i, j] += dt / 6.0 * (k1_[i, j] + 2.0 * k2_[i, j] + 2.0 * k3_[i, j] + k4_[i, j])
+        else:
+            derivative_all(t, hidx, X, pp, mp, ci, g, ref, dist, dsamp, held, k1_, wk)
+            for i in range(nv):
+                for j in range(ns):
+                    X[i, j] += dt * k1_[i, j]
+        for i in range(nv):
+            for j in range(ns):
+                v = X[i, j]
+                if not math.isfinite(v):
+                    status[0] = L.S_NONFINITE
+                elif abs(v) > bound:
+                    status[0] = L.S_BOUND
+                if status[0] != L.S_OK:
+                    status[1] = k + 1
+                    status[2] = i
+                    status[3] = j
+                    return
+
+
+@jit_parallel
+def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
+              bound, rec_state, rec_aux, status):
+    """Advance every run of the batch (threads over runs); runs that diverged are left as they are."""
+    for b in prange(X.shape[0]):
+        if status[b, 0] == L.S_OK:
+            run_one(X[b], held[b], pp[b], mp[b], ci, g[b], ref[b], dist[b], dsamp, dt, k0, k1, nsteps,
+                    ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b])

@@ -1,0 +1,245 @@
+"""Simulation results: named signals, the configuration that made them, and exports."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import layout as L
+
+#: Per-vehicle signals: name -> (source, first index, width, unit, component labels).
+SIGNALS: dict[str, tuple[str, int, int, str, tuple[str, ...]]] = {
+    "position": ("state", L.X1, 3, "m", ("x", "y", "z")),
+    "attitude": ("state", L.X1 + 3, 3, "rad", ("phi", "theta", "psi")),
+    "velocity": ("state", L.X2, 3, "m/s", ("x", "y", "z")),
+    "rates": ("state", L.X2 + 3, 3, "rad/s", ("phi", "theta", "psi")),
+    "velocity_estimate": ("state", L.XHAT, 6, "m/s|rad/s", ("x", "y", "z", "phi", "theta", "psi")),
+    "disturbance_estimate": ("state", L.DHAT, 6, "m/s^2|rad/s^2", ("x", "y", "z", "phi", "theta", "psi")),
+    "integrator": ("state", L.ZI, 6, "m/s^2|rad/s^2", ("x", "y", "z", "phi", "theta", "psi")),
+    "reference_pose": ("state", L.POSE, 3, "m|rad", ("X", "Y", "psi")),
+    "thrust": ("aux", L.A_U, 1, "N", ("u1",)),
+    "inputs": ("aux", L.A_U + 1, 3, "N|N|N m", ("u2", "u3", "u4")),
+    "virtual_control": ("aux", L.A_V, 3, "m/s^2", ("ux", "uy", "uz")),
+    "reference_position": ("aux", L.A_RP, 3, "m", ("x", "y", "z")),
+    "reference_velocity": ("aux", L.A_RV, 3, "m/s", ("x", "y", "z")),
+    "reference_acceleration": ("aux", L.A_RA, 3, "m/s^2", ("x", "y", "z")),
+    "attitude_reference": ("aux", L.A_AR, 3, "rad", ("phi", "theta", "psi")),
+    "attitude_reference_rate": ("aux", L.A_ARV, 3, "rad/s", ("phi", "theta", "psi")),
+    "attitude_command": ("aux", L.A_ATTCMD, 2, "rad", ("phi", "theta")),
+    "sliding": ("aux", L.A_S, 6, "m|rad", ("x", "y", "z", "phi", "theta", "psi")),
+    "disturbance": ("aux", L.A_D, 6, "m/s^2|rad/s^2", ("x", "y", "z", "phi", "theta", "psi")),
+    "formation": ("aux", L.A_LAM, 3, "m|m|rad", ("lam_x", "lam_y", "e_psi")),
+    "formation_error": ("aux", L.A_EM, 3, "m|m|rad", ("lam_x", "lam_y", "psi")),
+    "formation_sliding": ("aux", L.A_SM, 3, "m|m|rad", ("lam_x", "lam_y", "psi")),
+    "formation_output": ("aux", L.A_UM, 3, "m/s|m/s|rad/s", ("v_x", "v_y", "w")),
+}
+#: Derived signals computed from the above.
+DERIVED = {
+    "position_error": ("m", ("x", "y", "z")),
+    "attitude_error": ("rad", ("phi", "theta", "psi")),
+    "observer_error": ("m/s^2|rad/s^2", ("x", "y", "z", "phi", "theta", "psi")),
+    "torques": ("N m", ("roll", "pitch", "yaw")),
+}
+
+STATUS_TEXT = {L.S_OK: "ok", L.S_NONFINITE: "diverged (non-finite state)", L.S_BOUND: "diverged (state bound exceeded)"}
+STATE_NAMES = (
+    [f"x1.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]
+    + [f"x2.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]
+    + [f"observer.x2_hat.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]
+    + [f"observer.d_hat.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]
+    + [f"controller.z.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]
+    + [f"command_filter.{a}.{k}" for a in ("phi", "theta") for k in ("y0", "y1", "y2")]
+    + [f"formation.reference_pose.{c}" for c in ("X", "Y", "psi")]
+    + [f"formation.integral_e_m.{c}" for c in ("lam_x", "lam_y", "psi")]
+    + [f"formation.z_m.{c}" for c in ("lam_x", "lam_y", "psi")]
+    + [f"formation.output_filter.{c}.{k}" for c in ("v_x", "v_y", "w") for k in ("y0", "y1")]
+)
+
+
+@dataclass
+class SimResult:
+    """The result of one simulation run.
+
+    Attributes
+    ----------
+    time : ndarray (n,)
+        Recording times, s.
+    vehicles : tuple of str
+        Vehicle names, in the order of the vehicle axis.
+    state : ndarray (n, V, NS)
+        Closed-loop state (:mod:`formflight.layout`).
+    aux : ndarray (n, V, NA)
+        Controller outputs and references at the recording times.
+    config : dict
+        The full resolved configuration (JSON-ready) that produced the run.
+    seed : int
+    status : str
+        ``"ok"`` or a divergence status.
+    message : str
+        Human-readable status: on divergence, when, which vehicle and which state.
+    arm_lengths : ndarray (V,)
+        l of each vehicle's plant, to turn u2, u3 into torques.
+    """
+
+    time: np.ndarray
+    vehicles: tuple[str, ...]
+    state: np.ndarray
+    aux: np.ndarray
+    config: dict
+    seed: int
+    status: str = "ok"
+    message: str = "ok"
+    arm_lengths: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    diverged_at: float | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def dt(self) -> float:
+        return float(self.config["sim"]["dt"])
+
+    def _index(self, vehicle: str | int) -> int:
+        if isinstance(vehicle, (int, np.integer)):
+            return int(vehicle)
+        try:
+            return self.vehicles.index(vehicle)
+        except ValueError:
+            from .errors import ConfigError, closest
+
+            raise ConfigError("vehicle", vehicle, f"one of {list(self.vehicles)}",
+                              closest(str(vehicle), self.vehicles)) from None
+
+    def signal(self, name: str, vehicle: str | int = 0) -> np.ndarray:
+        """The signal ``name`` of one vehicle, shape ``(n, width)`` (see :data:`SIGNALS`, :data:`DERIVED`)."""
+        i = self._index(vehicle)
+        if name in SIGNALS:
+            src, k, w, _, _ = SIGNALS[name]
+            arr = self.state if src == "state" else self.aux
+            return arr[:, i, k:k + w]
+        if name == "position_error":
+            return self.signal("position", i) - self.signal("reference_position", i)
+        if name == "attitude_error":
+            return self.signal("attitude", i) - self.signal("attitude_reference", i)
+        if name == "observer_error":
+            return self.signal("disturbance_estimate", i) - self.signal("disturbance", i)
+        if name == "torques":
+            u = self.signal("inputs", i)
+            return np.column_stack([self.arm_lengths[i] * u[:, 0], self.arm_lengths[i] * u[:, 1], u[:, 2]])
+        from .errors import ConfigError, closest
+
+        names = list(SIGNALS) + list(DERIVED)
+        raise ConfigError("signal", name, "a name from formflight.result.SIGNALS or DERIVED", closest(name, names))
+
+    def __getitem__(self, key: tuple[str, str]) -> np.ndarray:
+        vehicle, name = key
+        return self.signal(name, vehicle)
+
+    # ------------------------------------------------------------------ export
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Flat columns ``"<vehicle>.<signal>.<component>"`` plus ``"time"``."""
+        cols: dict[str, np.ndarray] = {"time": self.time}
+        for v in self.vehicles:
+            for name, spec in list(SIGNALS.items()) + [(k, (None, 0, 0, u, c)) for k, (u, c) in DERIVED.items()]:
+                comps = spec[4]
+                arr = self.signal(name, v)
+                for j, c in enumerate(comps):
+                    cols[f"{v}.{name}.{c}"] = arr[:, j]
+        return cols
+
+    def to_dataframe(self):
+        """A pandas DataFrame with one column per signal component and a ``time`` column."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns())
+
+    def _meta(self) -> dict:
+        return {"status": self.status, "message": self.message, "seed": self.seed, "config": self.config,
+                "vehicles": list(self.vehicles)}
+
+    def to_csv(self, path: str | os.PathLike) -> Path:
+        """Write all columns to CSV (a JSON sidecar ``<path>.meta.json`` holds config and status)."""
+        df = self.to_dataframe()
+        p = Path(path)
+        with atomic_path(p) as tmp:
+            df.to_csv(tmp, index=False, float_format="%.10g")
+        with atomic_path(p.with_suffix(p.suffix + ".meta.json")) as tmp:
+            tmp.write_text(json.dumps(self._meta(), indent=2))
+        return p
+
+    def to_parquet(self, path: str | os.PathLike) -> Path:
+        """Write all columns to Parquet (needs pyarrow: ``pip install formflight[io]``); config in the file metadata."""
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError as exc:  # pragma: no cover - depends on the install
+            raise ImportError("Parquet export needs pyarrow: pip install 'formflight[io]'") from exc
+        table = pa.table(self.columns())
+        table = table.replace_schema_metadata({"formflight": json.dumps(self._meta())})
+        p = Path(path)
+        with atomic_path(p) as tmp:
+            pq.write_table(table, tmp)
+        return p
+
+    def to_mat(self, path: str | os.PathLike) -> Path:
+        """Write a MATLAB ``.mat`` file: ``time``, one struct per vehicle with each signal as a matrix, and ``config_json``."""
+        from scipy.io import savemat
+
+        data: dict[str, object] = {"time": self.time, "config_json": json.dumps(self._meta())}
+        for v in self.vehicles:
+            names = list(SIGNALS) + list(DERIVED)
+            data[_matlab_name(v)] = {n: self.signal(n, v) for n in names}
+        p = Path(path)
+        with atomic_path(p) as tmp:
+            with open(tmp, "wb") as fh:
+                savemat(fh, data, do_compression=True)
+        return p
+
+
+def _matlab_name(name: str) -> str:
+    s = "".join(c if c.isalnum() else "_" for c in name)
+    return s if s[:1].isalpha() else f"v_{s}"
+
+
+class atomic_path:
+    """Context manager giving a temporary path that replaces ``path`` only on success."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+
+    def __enter__(self) -> Path:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=f".{self.path.name}.", dir=self.path.parent)
+        os.close(fd)
+        self.tmp = Path(name)
+        return self.tmp
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            os.replace(self.tmp, self.path)
+        else:
+            self.tmp.unlink(missing_ok=True)
+
+
+@dataclass
+class BatchResult:
+    """Many runs of the same shape advanced together; ``runs[k]`` is a :class:`SimResult`."""
+
+    runs: list[SimResult]
+
+    def __len__(self) -> int:
+        return len(self.runs)
+
+    def __getitem__(self, k: int) -> SimResult:
+        return self.runs[k]
+
+    @property
+    def ok(self) -> np.ndarray:
+        return np.array([r.ok for r in self.runs])

@@ -1,0 +1,105 @@
+"""Reference trajectories with exact first and second derivatives.
+
+Each axis of a reference (x, y, z in m; psi in rad) is
+``p(t) = c0 + c1 t + c2 t^2 + A sin(w t + ph)``, which covers the paper's circle
+and S-curve exactly and is evaluated in closed form inside the engine.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import layout as L
+from ._jit import jit
+from .errors import ConfigError
+from .validation import finite
+
+
+@jit
+def axis_eval(row, t):
+    """Value, rate and acceleration of one packed axis row at time t."""
+    ph = row[L.R_W] * t + row[L.R_PH]
+    sn = math.sin(ph)
+    cs = math.cos(ph)
+    a = row[L.R_A]
+    w = row[L.R_W]
+    p = row[L.R_C0] + row[L.R_C1] * t + row[L.R_C2] * t * t + a * sn
+    v = row[L.R_C1] + 2.0 * row[L.R_C2] * t + a * w * cs
+    acc = 2.0 * row[L.R_C2] - a * w * w * sn
+    return (p, v, acc)
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One reference axis ``c0 + c1 t + c2 t^2 + amplitude sin(omega t + phase)``."""
+
+    c0: float = 0.0
+    c1: float = 0.0
+    c2: float = 0.0
+    amplitude: float = 0.0
+    omega: float = 0.0
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        for n in ("c0", "c1", "c2", "amplitude", "omega", "phase"):
+            object.__setattr__(self, n, finite(f"reference.{n}", getattr(self, n)))
+
+    def row(self) -> list[float]:
+        return [self.c0, self.c1, self.c2, self.amplitude, self.omega, self.phase]
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A reference ``(x_d, y_d, z_d, psi_d)`` built from four :class:`Axis`."""
+
+    x: Axis = Axis()
+    y: Axis = Axis()
+    z: Axis = Axis()
+    psi: Axis = Axis()
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        for n in ("x", "y", "z", "psi"):
+            if not isinstance(getattr(self, n), Axis):
+                raise ConfigError(f"reference.{n}", getattr(self, n), "an Axis")
+
+    def packed(self) -> np.ndarray:
+        """Rows for the engine, shape (4, 6)."""
+        return np.array([self.x.row(), self.y.row(), self.z.row(), self.psi.row()], dtype=float)
+
+    def evaluate(self, t: np.ndarray | float) -> dict[str, np.ndarray]:
+        """Position, velocity and acceleration (each ``(..., 3)``) and psi, psi', psi''."""
+        t = np.asarray(t, dtype=float)
+        rows = self.packed()
+        out = np.empty((4, 3) + t.shape)
+        for i in range(4):
+            c0, c1, c2, a, w, ph = rows[i]
+            sn = np.sin(w * t + ph)
+            cs = np.cos(w * t + ph)
+            out[i, 0] = c0 + c1 * t + c2 * t * t + a * sn
+            out[i, 1] = c1 + 2 * c2 * t + a * w * cs
+            out[i, 2] = 2 * c2 - a * w * w * sn
+        return {"position": np.moveaxis(out[:3, 0], 0, -1), "velocity": np.moveaxis(out[:3, 1], 0, -1),
+                "acceleration": np.moveaxis(out[:3, 2], 0, -1), "psi": out[3, 0], "psi_rate": out[3, 1],
+                "psi_acc": out[3, 2]}
+
+
+def circle(radius: float = 1.0, period: float = 5.0, altitude: float = 1.0) -> Reference:
+    """The paper's experiment-1 circle: ``x_d = r sin(2 pi t/T), y_d = r cos(2 pi t/T), z_d = h, psi_d = 0``."""
+    w = 2 * math.pi / finite("reference.period", period)
+    return Reference(x=Axis(amplitude=radius, omega=w), y=Axis(amplitude=radius, omega=w, phase=math.pi / 2),
+                     z=Axis(c0=altitude), name="circle")
+
+
+def s_curve(amplitude: float = 0.5, period: float = 10.0, speed: float = 0.5, altitude: float = 1.0) -> Reference:
+    """The paper's experiment-2 leader path: ``x_d = A sin(2 pi t/T), y_d = v t, z_d = h, psi_d = 0``."""
+    w = 2 * math.pi / finite("reference.period", period)
+    return Reference(x=Axis(amplitude=amplitude, omega=w), y=Axis(c1=speed), z=Axis(c0=altitude), name="s-curve")
+
+
+def hover(x: float = 0.0, y: float = 0.0, z: float = 1.0, psi: float = 0.0) -> Reference:
+    """A constant set point."""
+    return Reference(x=Axis(c0=x), y=Axis(c0=y), z=Axis(c0=z), psi=Axis(c0=psi), name="hover")

@@ -1,0 +1,58 @@
+"""Small validators shared by the configuration dataclasses."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+def finite(field: str, value: float) -> float:
+    """Return ``value`` as float, or raise if it is not a finite number."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(field, value, "a finite real number") from None
+    if not math.isfinite(v):
+        raise ConfigError(field, value, "a finite real number")
+    return v
+
+
+def positive(field: str, value: float) -> float:
+    """Return ``value`` as float, or raise unless it is finite and > 0."""
+    v = finite(field, value)
+    if v <= 0.0:
+        raise ConfigError(field, value, "a finite number > 0")
+    return v
+
+
+def nonnegative(field: str, value: float) -> float:
+    """Return ``value`` as float, or raise unless it is finite and >= 0."""
+    v = finite(field, value)
+    if v < 0.0:
+        raise ConfigError(field, value, "a finite number >= 0")
+    return v
+
+
+def vector(field: str, value: float | Sequence[float], n: int, *, kind: str = "positive") -> tuple[float, ...]:
+    """Broadcast a scalar or check a length-``n`` sequence, each element validated.
+
+    ``kind`` is ``"positive"``, ``"nonnegative"`` or ``"finite"``.
+    """
+    check = {"positive": positive, "nonnegative": nonnegative, "finite": finite}[kind]
+    if np.ndim(value) == 0:
+        return tuple(check(field, value) for _ in range(n))
+    seq = list(np.asarray(value, dtype=object).ravel())
+    if len(seq) != n:
+        raise ConfigError(field, value, f"a number or a list of {n} numbers")
+    return tuple(check(f"{field}[{i}]", v) for i, v in enumerate(seq))
+
+
+def odd_int(field: str, value: object) -> int:
+    """Return ``value`` as int, or raise unless it is a positive odd integer."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) <= 0 or int(value) % 2 == 0:
+        raise ConfigError(field, value, "a positive odd integer")
+    return int(value)
