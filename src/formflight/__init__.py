@@ -7,8 +7,18 @@ the NSTSTSM controller (33)-(34), the formation model (6)-(11) and controller
 (54)-(55), and the STSM, FNTSM and TSM baselines.
 """
 
-from .controllers import (Bands, ControllerConfig, ControllerKind, FNTSMGains, NSTSTSMGains, STSMGains, TSMGains,
-                          equal_gain_baseline, paper_gains, time_scaled)
+from .controllers import (
+                          Bands,
+                          ControllerConfig,
+                          ControllerKind,
+                          FNTSMGains,
+                          NSTSTSMGains,
+                          STSMGains,
+                          TSMGains,
+                          equal_gain_baseline,
+                          paper_gains,
+                          time_scaled,
+)
 from .disturbances import TABLE6, Disturbance, Segment, constant, from_function, step_sine
 from .engine import simulate, simulate_batch
 from .errors import ConfigError

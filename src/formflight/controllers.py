@@ -41,10 +41,10 @@ from ._jit import jit
 from .errors import ConfigError, closest
 from .mathfn import sig, sig_band, sign_band, st_term
 from .observers import ObserverGains
-from .validation import nonnegative, odd_int, positive, vector
+from .validation import odd_int, positive, vector
 
 
-class ControllerKind(str, enum.Enum):
+class ControllerKind(enum.StrEnum):
     """The trajectory controllers (value = name used in scenario files)."""
 
     NSTSTSM = "nststsm"
@@ -361,7 +361,6 @@ def time_scaled(gains: NSTSTSMGains, lam: float) -> NSTSTSMGains:
                         k2=tuple(k / lam**3 for k in gains.k2), k3=gains.k3, p1=gains.p1, q1=gains.q1)
 
 
-_ = nonnegative  # re-exported validator used by scenario code
 
 
 class Controller(Protocol):

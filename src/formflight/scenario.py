@@ -23,14 +23,14 @@ from .trajectories import Reference
 from .validation import finite, positive
 
 
-class Integrator(str, enum.Enum):
+class Integrator(enum.StrEnum):
     """Fixed-step integration methods."""
 
     RK4 = "rk4"
     EULER = "euler"
 
 
-class FilterKind(str, enum.Enum):
+class FilterKind(enum.StrEnum):
     """Command filters giving the attitude reference and its derivatives."""
 
     LINEAR = "linear"  # second-order linear: y'' = wn^2 (u - y) - 2 zeta wn y'

@@ -1,0 +1,34 @@
+# formflight: `make run` (environment, install, reproduce the paper into out/) and `make test`.
+VENV ?= .venv
+PYTHON ?= python3
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: install test run reproduce bench lint clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+test: install
+	$(PY) -m pytest
+
+lint: install
+	$(VENV)/bin/ruff check src tests benchmarks
+
+run: install
+	$(VENV)/bin/formflight reproduce --out out/
+
+reproduce: install
+	$(VENV)/bin/formflight reproduce --out docs/reproduction --sensitivity
+
+bench: install
+	$(PY) -m pip install -q -e '.[bench]' || true
+	$(PY) benchmarks/run.py --out benchmarks
+
+clean:
+	rm -rf $(VENV) out build src/*.egg-info

@@ -1,0 +1,151 @@
+"""The closed loop: the paper's experiment-1 claims the prototype confirmed, step halving, batching, divergence."""
+
+import math
+
+import numpy as np
+import pytest
+
+import formflight as ff
+from formflight.metrics import convergence_time, steady_state_error
+
+from .conftest import circle_scenario, formation_scenario
+
+
+def conv_times(res, band=0.01):
+    e = res.signal("position_error", 0)
+    return [convergence_time(res.time, e[:, j], band) for j in range(3)]
+
+
+def test_claim_e1_converges_within_1p2s(e1_nststsm):
+    """Paper: NSTSTSM converges within 1.2 s; y and z errors stay within 0.01 m from 1.2 s on (dt = 1e-3)."""
+    e = e1_nststsm.signal("position_error", 0)
+    t = e1_nststsm.time
+    assert e1_nststsm.ok
+    assert np.max(np.abs(e[t >= 1.2, 1:3])) <= 0.01
+
+
+def test_claim_e1_steady_error_below_3e4(e1_nststsm):
+    """Paper: steady-state position error below 0.0003 m (max over 10-20 s, all axes)."""
+    e = e1_nststsm.signal("position_error", 0)
+    mx, _ = steady_state_error(e1_nststsm.time, np.linalg.norm(e, axis=1), 10.0, 20.0)
+    assert mx < 3e-4
+
+
+def test_halving_the_step_keeps_convergence_times(e1_nststsm):
+    """dt = 1e-3 -> 5e-4 moves each axis's 0.01 m convergence time by less than 5%."""
+    half = ff.simulate(circle_scenario(dt=5e-4))
+    for a, b in zip(conv_times(e1_nststsm), conv_times(half)):
+        assert abs(a - b) < 0.05 * a
+
+
+@pytest.mark.parametrize("kind", ["nststsm", "stsm", "fntsm", "tsm"])
+def test_every_controller_completes_experiment_1(kind):
+    """Each law flies the 20 s circle without divergence (status ok, all states finite)."""
+    res = ff.simulate(circle_scenario(kind))
+    assert res.ok, res.message
+    assert np.all(np.isfinite(res.state))
+
+
+def test_batched_equals_looped():
+    """Three different runs advanced together equal the same runs one by one, to 1e-12."""
+    base = circle_scenario(t_final=3.0)
+    v = base.vehicles[0]
+    runs = [base,
+            base.replace(vehicles=(v.replace(position=(0.2, -0.1, 0.3), disturbance=ff.constant(0.5)),)),
+            base.replace(vehicles=(v.replace(params=ff.PAPER.replace(mass=2.3)),))]
+    batch = ff.simulate_batch(runs)
+    for r, b in zip(runs, batch.runs):
+        single = ff.simulate(r)
+        np.testing.assert_allclose(b.state, single.state, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(b.aux, single.aux, rtol=0, atol=1e-12)
+    assert not np.allclose(batch[0].state, batch[1].state)  # the runs really differ
+
+
+def test_formation_batched_equals_looped():
+    """Batching works for formations too (3 vehicles, 5 s, 1e-12)."""
+    s = formation_scenario(t_final=5.0)
+    s2 = s.replace(vehicles=(s.vehicles[0].replace(position=(0.1, 0.0, 0.0)),) + s.vehicles[1:])
+    batch = ff.simulate_batch([s, s2])
+    np.testing.assert_allclose(batch[1].state, ff.simulate(s2).state, rtol=0, atol=1e-12)
+
+
+def test_divergence_names_time_vehicle_and_state():
+    """A bound the circle must exceed stops the run with a message naming when, who and what."""
+    s = circle_scenario(t_final=2.0).with_sim(divergence_bound=0.5)
+    res = ff.simulate(s)
+    assert not res.ok
+    assert "vehicle 'uav'" in res.message and "t = " in res.message and "state " in res.message
+    assert 0 < res.diverged_at < 2.0
+    k = int(round(res.diverged_at / s.sim.dt))
+    assert np.all(np.isnan(res.state[k + 1:]))  # nothing recorded after the stop
+
+
+def test_nonfinite_divergence_is_detected():
+    """Absurd gains blow the loop up; the status says non-finite or bound, never 'ok'."""
+    g = ff.NSTSTSMGains(k1=(1e9,) * 6, k2=(1e9,) * 6)
+    s = circle_scenario(t_final=1.0).replace(
+        vehicles=(circle_scenario().vehicles[0].replace(controller=ff.ControllerConfig(gains=g)),))
+    res = ff.simulate(s)
+    assert res.status.startswith("diverged")
+
+
+def test_controller_rate_hold():
+    """control_every = 4 holds the command for 4 steps: u is piecewise constant on that grid."""
+    s = circle_scenario(t_final=0.2).with_sim(control_every=4)
+    res = ff.simulate(s)
+    u = res.signal("thrust", 0)[:, 0]
+    blocks = u[: (len(u) - 1) // 4 * 4].reshape(-1, 4)
+    assert np.all(blocks == blocks[:, :1])
+    assert res.ok
+
+
+def test_euler_converges_to_rk4_at_first_order():
+    """Euler's distance from RK4 over the first 2 s shrinks at least 1.8x when dt halves.
+
+    Euler is first order (ratio 2 for a smooth loop); measured 3.1x for 5e-4 -> 2.5e-4
+    here. 1.8 leaves room for the non-smooth terms without accepting a zeroth-order scheme.
+    """
+    def gap(dt):
+        a = ff.simulate(circle_scenario(dt=dt, t_final=2.0))
+        b = ff.simulate(circle_scenario(dt=dt, t_final=2.0).with_sim(integrator="euler"))
+        return np.max(np.abs(a.signal("position", 0) - b.signal("position", 0)))
+
+    assert gap(5e-4) / gap(2.5e-4) > 1.8
+
+
+def test_user_function_equals_segments():
+    """A disturbance given as a Python callable equals the same signal given as segments (1e-9).
+
+    The callable is sampled at ``j dt/2`` while the kernel evaluates segments at
+    ``k dt + dt/2``: the times differ by round-off (1e-16), which the closed loop
+    amplifies to about 2e-12 over 2 s; 1e-9 is the engine's trajectory-equality bound.
+    """
+    seg = ff.step_sine(0.5, 0.3, 1.0, 0.2, 0.7)
+    fun = ff.from_function(lambda t: float(seg(t)))
+    base = circle_scenario(t_final=2.0)
+    v = base.vehicles[0]
+    a = ff.simulate(base.replace(vehicles=(v.replace(disturbance=seg),)))
+    b = ff.simulate(base.replace(vehicles=(v.replace(disturbance=fun),)))
+    np.testing.assert_allclose(a.state, b.state, rtol=0, atol=1e-9)
+
+
+def test_observer_tracks_table6_in_the_loop(e2_result):
+    """Experiment 2: every observer channel is within 0.1 of the true disturbance 0.5 s after the 10 s step."""
+    t = e2_result.time
+    for v in e2_result.vehicles:
+        err = e2_result.signal("observer_error", v)
+        assert np.max(np.abs(err[(t >= 10.5) & (t <= 50)])) < 0.1, v
+
+
+def test_formation_reaches_triangle(e2_result):
+    """Experiment 2: followers end at (-1, -1) and (1, -1) from the leader, within 0.01 m."""
+    lead = e2_result.signal("position", "leader")[-1]
+    np.testing.assert_allclose(e2_result.signal("position", "follower1")[-1][:2] - lead[:2], [-1, -1], atol=0.01)
+    np.testing.assert_allclose(e2_result.signal("position", "follower2")[-1][:2] - lead[:2], [1, -1], atol=0.01)
+
+
+def test_result_records_configuration(e1_nststsm):
+    cfg = e1_nststsm.config
+    assert cfg["sim"]["dt"] == 1e-3 and cfg["sim"]["integrator"] == "rk4"
+    assert cfg["sim"]["command_filter"]["wn"] == 100.0
+    assert cfg["vehicles"][0]["limits"]["tilt_max"] == pytest.approx(math.radians(60))

@@ -1,0 +1,78 @@
+"""Formation geometry (7), its derivatives (8)-(9) and the error model (10)-(11)."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from formflight.formation import (
+    formation_drift,
+    formation_input_matrix,
+    formation_law,
+    relative_position,
+    relative_rates,
+)
+
+real = st.floats(-3.0, 3.0)
+
+
+def kinematics(pose, v):
+    """Eq (6) for pose (X, Y, psi) and body velocities v = (vx, vy, w)."""
+    x, y, psi = pose
+    return np.array([v[0] * math.cos(psi) - v[1] * math.sin(psi), v[0] * math.sin(psi) + v[1] * math.cos(psi), v[2]])
+
+
+@settings(max_examples=100, deadline=None)
+@given(xl=real, yl=real, pl=real, xf=real, yf=real, pf=real, vl=st.tuples(real, real, real),
+       vf=st.tuples(real, real, real))
+def test_relative_rates_match_finite_differences(xl, yl, pl, xf, yf, pf, vl, vf):
+    """(8)-(9) equal the central difference of (7) along the kinematics (6).
+
+    Step h = 1e-6 with central differences: truncation O(h^2 |lam'''|) ~ 1e-10 with
+    these magnitudes, round-off ~ 1e-16/h = 1e-10; tolerance 1e-7.
+    """
+    h = 1e-6
+    pose_l, pose_f = np.array([xl, yl, pl]), np.array([xf, yf, pf])
+    dl, df = kinematics(pose_l, vl), kinematics(pose_f, vf)
+
+    def lam(s):
+        a, b = pose_l + s * dl, pose_f + s * df
+        lx, ly = relative_position(a[0], a[1], a[2], b[0], b[1])
+        return np.array([lx, ly, b[2] - a[2]])
+
+    fd = (lam(h) - lam(-h)) / (2 * h)
+    lx, ly = relative_position(xl, yl, pl, xf, yf)
+    got = np.array(relative_rates(lx, ly, pf - pl, vl[0], vl[1], vl[2], vf[0], vf[1], vf[2]))
+    np.testing.assert_allclose(got, fd, rtol=0, atol=1e-7)
+    # (10)-(11): the same rates as F_m + G_m u_m
+    fm = formation_drift(lx, ly, vl[0], vl[1], vl[2])
+    np.testing.assert_allclose(fm + formation_input_matrix(pf - pl) @ np.array(vf), got, atol=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(e=real)
+def test_input_matrix_has_unit_determinant(e):
+    """det G_m = cos^2 + sin^2 = 1 (to 1e-12): always invertible."""
+    assert abs(np.linalg.det(formation_input_matrix(e)) - 1.0) < 1e-12
+
+
+def test_formation_law_closes_the_loop():
+    """With u_m from (55) in (11), e_m' = -c_m e_m - k_m1 sqrt(s^2 + k_m3|s|) sign(s) + z_m (1e-12)."""
+    rng = np.random.default_rng(3)
+    e, ie, zm, fm = (rng.normal(size=3) for _ in range(4))
+    epsi = 0.4
+    cm, km1, km3 = np.array([1.0, 1.5, 2.0]), np.array([2.0, 2.0, 3.0]), np.array([0.01, 0.02, 0.03])
+    u, s = np.zeros(3), np.zeros(3)
+    formation_law(e, ie, zm, fm, epsi, cm, km1, km3, 0.0, u, s)
+    edot = fm + formation_input_matrix(epsi) @ u
+    sm = e + cm * ie
+    want = -cm * e - km1 * np.sqrt(sm**2 + km3 * np.abs(sm)) * np.sign(sm) + zm
+    np.testing.assert_allclose(s, sm, atol=1e-15)
+    np.testing.assert_allclose(edot, want, atol=1e-12)
+
+
+def test_paper_triangle_geometry():
+    """Leader at the origin (psi = 0), desired (1, 1) and (-1, 1) put followers at (-1, -1) and (1, -1)."""
+    assert relative_position(0, 0, 0, -1, -1) == (1.0, 1.0)
+    assert relative_position(0, 0, 0, 1, -1) == (-1.0, 1.0)
