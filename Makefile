@@ -18,7 +18,7 @@ test: install
 	$(PY) -m pytest
 
 lint: install
-	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff check src tests $(wildcard benchmarks)
 
 run: install
 	$(VENV)/bin/formflight reproduce --out out/
