@@ -170,8 +170,10 @@ class Table:
                 raise ConfigError(p, "missing", f"{_describe(node)} (required)")
             elif isinstance(node, (Table, Kinded)) and isinstance(node.default, dict):
                 out[k] = node.check(p, dict(node.default))
-            else:
+            elif node.default is None or isinstance(node, (Either, StrList)):
                 out[k] = node.default
+            else:
+                out[k] = node.check(p, node.default)  # normalise the default (e.g. broadcast a Vec)
         return out
 
     def kind(self) -> str:
