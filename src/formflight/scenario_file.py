@@ -285,6 +285,9 @@ def build(raw: dict[str, Any], source: str = "") -> ScenarioFile:
         a["chatter_window"] = list(a["steady_window"])
     for key in ("steady_window", "chatter_window"):
         t0, t1 = a[key]
+        if t1 > t_final:  # a shortened run (e.g. --t-final): clip the window, or use the second half
+            t0, t1 = (t0, t_final) if t0 < t_final else (t_final / 2, t_final)
+            a[key] = [t0, t1]
         if not 0 <= t0 < t1:
             raise ConfigError(f"analysis.{key}", a[key], "[t0, t1] with 0 <= t0 < t1")
     return ScenarioFile(cfg["name"], cfg["description"], scen, cfg["compare"], cfg["baseline_rule"], a, raw, source)

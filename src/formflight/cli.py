@@ -1,0 +1,161 @@
+"""The ``formflight`` command line: list, show, run, reproduce.
+
+Exit status: 0 success; 1 a simulation diverged (outputs still written, with the
+status); 2 bad input (one line on stderr, no traceback).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from .errors import ConfigError
+
+PROGRESS_MIN_VEHICLE_STEPS = 600_000  # about two seconds of simulation, compilation aside
+
+
+class _Fail(click.ClickException):
+    exit_code = 2
+
+    def show(self, file=None) -> None:  # one line, no traceback
+        click.echo(f"formflight: error: {self.message}", err=True)
+
+
+def _guard(fn):
+    """Turn configuration errors into exit status 2 with a one-line message."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except ConfigError as err:
+            raise _Fail(str(err)) from None
+        except (FileNotFoundError, PermissionError, IsADirectoryError) as err:
+            raise _Fail(f"{err.filename}: {err.strerror}") from None
+
+    return wrapper
+
+
+def _overrides(dt: float | None, t_final: float | None, sets: tuple[str, ...]) -> dict:
+    from .scenario_file import parse_value
+
+    out: dict = {}
+    if dt is not None:
+        out["sim.dt"] = dt
+    if t_final is not None:
+        out["sim.t_final"] = t_final
+    for item in sets:
+        if "=" not in item:
+            raise ConfigError("--set", item, "key=value, e.g. sim.dt=1e-3 or vehicle.uav.controller.kind=stsm")
+        k, v = item.split("=", 1)
+        out[k.strip()] = parse_value(v.strip())
+    return out
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="formflight")
+def main() -> None:
+    """Quadrotor trajectory tracking and formation flight with sliding-mode control (Dou et al. 2025)."""
+
+
+@main.command("list")
+@_guard
+def list_cmd() -> None:
+    """List the shipped scenarios."""
+    from .scenario_file import load, shipped
+
+    for name in sorted(shipped()):
+        click.echo(f"{name:26s} {load(name).description}")
+
+
+@main.command()
+@click.argument("scenario")
+@click.option("--dt", type=float, help="Override sim.dt (s).")
+@click.option("--t-final", type=float, help="Override sim.t_final (s).")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override any key (repeatable).")
+@_guard
+def show(scenario: str, dt: float | None, t_final: float | None, sets: tuple[str, ...]) -> None:
+    """Print the resolved configuration of SCENARIO (a shipped name or a .toml path) as JSON."""
+    from .engine import resolved_config
+    from .scenario_file import load
+
+    sf = load(scenario, _overrides(dt, t_final, sets))
+    cfg = {"name": sf.name, "description": sf.description, "source": sf.source, "compare": sf.compare,
+           "baseline_rule": sf.baseline_rule, "analysis": sf.analysis, "scenario": resolved_config(sf.scenario)}
+    click.echo(json.dumps(cfg, indent=2))
+
+
+@main.command()
+@click.argument("scenario")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
+@click.option("--dt", type=float, help="Override sim.dt (s).")
+@click.option("--t-final", type=float, help="Override sim.t_final (s).")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override any key (repeatable).")
+@click.option("--rule", type=click.Choice(["equal-gains", "equal-peak", "equal-rms"]),
+              help="Baseline-gain rule for a comparison (default: the file's).")
+@click.option("--no-figures", is_flag=True, help="Skip the figures (scripted use).")
+@click.option("--mat", is_flag=True, help="Also write MATLAB .mat time series.")
+@click.option("--format", "fmt", type=click.Choice(["parquet", "csv"]), default="parquet", show_default=True,
+              help="Time-series format.")
+@_guard
+def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, mat: bool, fmt: str) -> None:
+    """Run SCENARIO and write metrics.json, time series, tables and figures into OUT."""
+    from .experiment import run_study
+    from .outputs import check_writable, write_run
+    from .scenario_file import load
+
+    sf = load(scenario, _overrides(dt, t_final, sets))
+    check_writable(out)
+    n = sf.scenario.sim.n_steps * len(sf.scenario.vehicles) * max(1, len(sf.compare))
+    t0 = time.perf_counter()
+    if n >= PROGRESS_MIN_VEHICLE_STEPS:
+        with click.progressbar(length=1000, label=f"{sf.name}", file=sys.stderr) as bar:
+            done = [0]
+
+            def prog(x: float) -> None:
+                k = int(1000 * x)
+                bar.update(k - done[0])
+                done[0] = k
+
+            study = run_study(sf, rule, progress=prog)
+    else:
+        study = run_study(sf, rule)
+    written = write_run(study, sf, out, figures=not no_figures, mat=mat, fmt=fmt)
+    bad = [r for r in study.results.values() if not r.ok]
+    click.echo(f"{sf.name}: {len(study.results)} run(s) in {time.perf_counter() - t0:.2f} s, "
+               f"dt = {sf.scenario.sim.dt:g} s ({sf.scenario.sim.integrator.value}); {len(written)} files and "
+               f"metrics.json in {out}")
+    for label, r in study.results.items():
+        if not r.ok:
+            click.echo(f"  {label}: {r.message}", err=True)
+    if bad:
+        sys.exit(1)
+
+
+@main.command()
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
+@click.option("--sensitivity/--no-sensitivity", default=True, show_default=True,
+              help="Also sweep the step and the command-filter bandwidth.")
+@_guard
+def reproduce(out: Path, sensitivity: bool) -> None:
+    """Reproduce both experiments: figures, Tables 2-5, REPORT.md and claims.json in OUT."""
+    from .outputs import check_writable
+    from .report import reproduce as do
+
+    check_writable(out)
+    t0 = time.perf_counter()
+    claims, diverged = do(out, sensitivity=sensitivity, log=lambda m: click.echo(m, err=True))
+    counts = {k: sum(c["verdict"] == k for c in claims) for k in ("holds", "partly", "fails")}
+    click.echo(f"reproduced in {time.perf_counter() - t0:.1f} s: {counts['holds']} claims hold, "
+               f"{counts['partly']} partly, {counts['fails']} fail; report in {out / 'REPORT.md'}")
+    if diverged:
+        sys.exit(1)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
