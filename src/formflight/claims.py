@@ -87,7 +87,9 @@ def evaluate(e1_by_rule: dict[str, list[dict[str, Any]]], e2: list[dict[str, Any
     def faster(base: str, frac: float):
         def fn(runs: RunSet):
             a, b = t_conv(runs["nststsm"], v), t_conv(runs[base], v)
-            gain = 1 - a / b if math.isfinite(b) else 1.0
+            if not math.isfinite(b):  # the baseline never settles: NSTSTSM is faster by any measure
+                return (1.0, math.isfinite(a))
+            gain = 1 - a / b
             return (round(gain, 4), gain >= frac)
         return fn
 
@@ -101,7 +103,9 @@ def evaluate(e1_by_rule: dict[str, list[dict[str, Any]]], e2: list[dict[str, Any
         out.append(_claim(cid, text, m, f"1 - T_NSTSTSM/T_{base.upper()} >= {frac:g}" if frac > 1e-6
                           else "T_NSTSTSM < T_FNTSM", verdict,
                           f"time saved vs {base.upper()}: " + ", ".join(
-                              f"{r} {d['measured']:+.1%}" for r, d in detail.items()), by_rule=detail))
+                              f"{r} {d['measured']:+.1%}" for r, d in detail.items())
+                          + ("; +100% means the baseline never stays inside the band" if any(
+                              d["measured"] == 1.0 for d in detail.values()) else ""), by_rule=detail))
 
     ss = ss_pos(nst, v)
     out.append(_claim("E1-steady-error-below-3e-4", "Steady-state position error below 0.0003 m (abstract, Exp. 1)",
@@ -128,12 +132,17 @@ def evaluate(e1_by_rule: dict[str, list[dict[str, Any]]], e2: list[dict[str, Any
     def att_not_faster(runs: RunSet):
         a = t_att(runs["nststsm"], v)
         bs = [t_att(runs[b], v) for b in ("stsm", "fntsm")]
-        return ({"nststsm": a, "stsm": bs[0], "fntsm": bs[1]}, all(a >= b for b in bs))
+        return ({"nststsm": a, "stsm": bs[0], "fntsm": bs[1]}, sum(a >= b for b in bs))
 
-    detail, verdict = _by_rule(e1, att_not_faster)
+    detail, _ = _by_rule(e1, att_not_faster)
+    n_ok = [d["measured"] for d in detail.values()]
+    scores = [sum(m["nststsm"] >= m[b] for b in ("stsm", "fntsm")) for m in n_ok]
+    for d, sc in zip(detail.values(), scores):
+        d["holds"] = sc == 2
+    verdict = "holds" if all(sc == 2 for sc in scores) else "partly" if any(sc >= 1 for sc in scores) else "fails"
     m = detail[main_rule]["measured"]
     out.append(_claim("E1-attitude-not-faster", "Roll/pitch of NSTSTSM converge no faster than STSM and FNTSM (Table 4)",
-                      m, "T_att(NSTSTSM) >= T_att(STSM), T_att(FNTSM) (0.01 rad band)", verdict,
+                      m, "T_att(NSTSTSM) >= T_att(STSM), T_att(FNTSM) (0.01 rad band); partly: >= one of them", verdict,
                       "roll/pitch convergence (s) under the main rule: " + ", ".join(f"{k} {_fmt(x)}" for k, x in m.items()),
                       by_rule=detail))
 

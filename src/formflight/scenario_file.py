@@ -243,7 +243,7 @@ def apply_override(raw: dict[str, Any], key: str, value: Any) -> None:
     if not all(parts):
         raise ConfigError("--set", key, "a dotted key such as sim.dt or vehicle.leader.controller.kind")
     node: Any = raw
-    for i, part in enumerate(parts[:-1]):
+    for part in parts[:-1]:
         if isinstance(node, list):
             names = [v.get("name") for v in node]
             if part in names:
