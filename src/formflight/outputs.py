@@ -28,6 +28,8 @@ def check_writable(out: Path) -> None:
         parent = parent.parent
     if out.exists() and not out.is_dir():
         raise ConfigError("--out", str(out), "a folder (it is a file)")
+    if not parent.is_dir():
+        raise ConfigError("--out", str(out), f"a folder that can be created ({parent} is a file)")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ConfigError("--out", str(out), f"a writable folder ({parent} is not writable)")
 

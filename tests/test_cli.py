@@ -1,0 +1,136 @@
+"""The command line on the shipped scenarios, and its answers to bad input."""
+
+import json
+from importlib import resources
+
+import jsonschema
+import pytest
+from click.testing import CliRunner
+
+from formflight.claims import CLAIM_IDS
+from formflight.cli import main
+
+SCHEMA = json.loads((resources.files("formflight") / "schemas" / "metrics.schema.json").read_text())
+
+
+def invoke(*args):
+    return CliRunner().invoke(main, list(args), catch_exceptions=False)
+
+
+def one_line_error(res):
+    text = res.output.strip()
+    assert res.exit_code == 2, text
+    assert "Traceback" not in text
+    assert len(text.splitlines()) == 1, text
+    assert text.startswith("formflight: error:")
+    return text
+
+
+@pytest.mark.parametrize("name", ["paper-circle", "paper-circle-disturbed", "paper-formation"])
+def test_run_shipped_scenario(tmp_path, name):
+    """Each shipped scenario runs (2 s), writes a schema-valid metrics.json, time series and figures."""
+    out = tmp_path / "out"
+    res = invoke("run", name, "--out", str(out), "--t-final", "2", "--dt", "1e-3")
+    assert res.exit_code == 0, res.output
+    doc = json.loads((out / "metrics.json").read_text())
+    jsonschema.validate(doc, SCHEMA)
+    assert doc["settings"]["dt"] == 1e-3
+    assert (out / "figures" / "position_errors.png").stat().st_size > 10_000
+    assert (out / "figures" / "position_errors.svg").exists()
+    assert list((out / "timeseries").glob("*.parquet"))
+    if name.startswith("paper-circle"):
+        assert (out / "tables" / "table2_position_convergence.md").exists()
+        assert {r["label"] for r in doc["runs"]} == {"nststsm", "stsm", "fntsm", "tsm"}
+
+
+def test_run_without_figures_with_mat(tmp_path):
+    out = tmp_path / "o"
+    res = invoke("run", "paper-circle", "--out", str(out), "--t-final", "0.5", "--no-figures", "--mat",
+                 "--set", "compare=[\"nststsm\"]")
+    assert res.exit_code == 0, res.output
+    assert not (out / "figures").exists()
+    from scipy.io import loadmat
+
+    m = loadmat(out / "timeseries" / "nststsm.mat")
+    assert m["time"].size == 1001
+
+
+def test_divergence_exits_1_and_still_writes(tmp_path):
+    out = tmp_path / "d"
+    res = invoke("run", "paper-circle", "--out", str(out), "--t-final", "2", "--no-figures",
+                 "--set", "sim.divergence_bound=0.5", "--set", "compare=[\"nststsm\"]")
+    assert res.exit_code == 1
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["runs"][0]["status"].startswith("diverged")
+    assert "vehicle 'uav'" in doc["runs"][0]["message"]
+
+
+def test_unknown_scenario(tmp_path):
+    text = one_line_error(invoke("run", "paper-circel", "--out", str(tmp_path / "x")))
+    assert "did you mean 'paper-circle'" in text
+    assert not (tmp_path / "x").exists()
+
+
+def test_malformed_toml(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("name = \"x\"\n[sim\n")
+    assert "malformed TOML" in one_line_error(invoke("run", str(f), "--out", str(tmp_path / "x")))
+
+
+def test_wrong_type(tmp_path):
+    text = one_line_error(invoke("show", "paper-circle", "--set", "sim.dt=\"fast\""))
+    assert "sim.dt" in text and "'fast'" in text
+
+
+def test_out_of_range(tmp_path):
+    text = one_line_error(invoke("run", "paper-circle", "--out", str(tmp_path / "x"), "--dt", "-1"))
+    assert "sim.dt" in text and "> 0" in text
+
+
+def test_unknown_key_suggests(tmp_path):
+    text = one_line_error(invoke("show", "paper-circle", "--set", "sim.t_finl=3"))
+    assert "sim.t_finl" in text and "did you mean 't_final'" in text
+
+
+def test_bad_gain_in_file(tmp_path):
+    f = tmp_path / "g.toml"
+    f.write_text(resources.files("formflight").joinpath("scenarios/paper-circle.toml").read_text()
+                 .replace('gains = "paper-circle"', "gains = { preset = \"paper-circle\", p1 = 8 }"))
+    text = one_line_error(invoke("show", str(f)))
+    assert "p1" in text and "odd" in text
+
+
+def test_unwritable_output_folder(tmp_path):
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    text = one_line_error(invoke("run", "paper-circle", "--out", str(blocker / "sub"), "--t-final", "0.1"))
+    assert "--out" in text
+
+
+def test_list_and_show():
+    res = invoke("list")
+    assert res.exit_code == 0 and "paper-formation" in res.output
+    res = invoke("show", "paper-formation", "--set", "vehicle.follower1.follower.lam_x=2.0")
+    cfg = json.loads(res.output)
+    assert cfg["scenario"]["vehicles"][1]["follower"]["lam_x"] == 2.0
+
+
+def test_help_everywhere():
+    for cmd in ([], ["list"], ["show"], ["run"], ["reproduce"]):
+        res = invoke(*cmd, "--help")
+        assert res.exit_code == 0 and "Usage" in res.output
+
+
+def test_reproduce_writes_every_claim(tmp_path):
+    """reproduce writes REPORT.md and one claims.json record per listed claim, each with a verdict."""
+    out = tmp_path / "rep"
+    res = invoke("reproduce", "--out", str(out), "--no-sensitivity")
+    assert res.exit_code in (0, 1), res.output
+    claims = json.loads((out / "claims.json").read_text())
+    assert [c["id"] for c in claims] == list(CLAIM_IDS)
+    for c in claims:
+        assert set(c) >= {"id", "claim", "measured", "threshold", "verdict", "why"}
+        assert c["verdict"] in ("holds", "partly", "fails")
+    report = (out / "REPORT.md").read_text()
+    assert all(cid in report for cid in CLAIM_IDS)
+    assert (out / "figures" / "e2_formation_variables.png").exists()
