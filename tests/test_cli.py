@@ -134,3 +134,13 @@ def test_reproduce_writes_every_claim(tmp_path):
     report = (out / "REPORT.md").read_text()
     assert all(cid in report for cid in CLAIM_IDS)
     assert (out / "figures" / "e2_formation_variables.png").exists()
+
+
+def test_schema_docs_are_current():
+    """docs/scenarios.md is what the schema generates (regenerate: python -m formflight.docs)."""
+    from pathlib import Path
+
+    from formflight.docs import render
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"
+    assert path.read_text() == render()
