@@ -24,7 +24,8 @@ run: install
 	$(VENV)/bin/formflight reproduce --out out/
 
 reproduce: install
-	$(VENV)/bin/formflight reproduce --out docs/reproduction --sensitivity
+	rm -rf docs/reproduction
+	$(VENV)/bin/formflight reproduce --out docs/reproduction --figure-format png
 
 bench: install
 	$(PY) -m pip install -q -e '.[bench]' || true

@@ -57,6 +57,13 @@ def _overrides(dt: float | None, t_final: float | None, sets: tuple[str, ...]) -
     return out
 
 
+def _set_formats(formats: tuple[str, ...]) -> None:
+    from . import figures
+
+    if formats:
+        figures.FORMATS[:] = list(dict.fromkeys(formats))
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="formflight")
 def main() -> None:
@@ -99,12 +106,16 @@ def show(scenario: str, dt: float | None, t_final: float | None, sets: tuple[str
 @click.option("--rule", type=click.Choice(["equal-gains", "equal-peak", "equal-rms"]),
               help="Baseline-gain rule for a comparison (default: the file's).")
 @click.option("--no-figures", is_flag=True, help="Skip the figures (scripted use).")
+@click.option("--figure-format", "figure_formats", multiple=True, type=click.Choice(["png", "svg", "pdf"]),
+              help="Figure formats (repeatable; default png and svg).")
 @click.option("--mat", is_flag=True, help="Also write MATLAB .mat time series.")
 @click.option("--format", "fmt", type=click.Choice(["parquet", "csv"]), default="parquet", show_default=True,
               help="Time-series format.")
 @_guard
-def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, mat: bool, fmt: str) -> None:
+def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, figure_formats, mat: bool,
+        fmt: str) -> None:
     """Run SCENARIO and write metrics.json, time series, tables and figures into OUT."""
+    _set_formats(figure_formats)
     from .experiment import run_study
     from .outputs import check_writable, write_run
     from .scenario_file import load
@@ -141,9 +152,12 @@ def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, mat
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
 @click.option("--sensitivity/--no-sensitivity", default=True, show_default=True,
               help="Also sweep the step and the command-filter bandwidth.")
+@click.option("--figure-format", "figure_formats", multiple=True, type=click.Choice(["png", "svg", "pdf"]),
+              help="Figure formats (repeatable; default png and svg).")
 @_guard
-def reproduce(out: Path, sensitivity: bool) -> None:
+def reproduce(out: Path, sensitivity: bool, figure_formats) -> None:
     """Reproduce both experiments: figures, Tables 2-5, REPORT.md and claims.json in OUT."""
+    _set_formats(figure_formats)
     from .outputs import check_writable
     from .report import reproduce as do
 

@@ -19,6 +19,7 @@ COLORS = {"nststsm": "#d62728", "stsm": "#1f77b4", "fntsm": "#2ca02c", "tsm": "#
 _PALETTE = ["#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
 LABELS = {"nststsm": "NSTSTSM", "stsm": "STSM", "fntsm": "FNTSM", "tsm": "TSM"}
 MAX_POINTS = 4000
+FORMATS = ["png", "svg"]  # what save() writes; the CLI's --figure-format sets it
 
 
 def color(name: str, k: int = 0) -> str:
@@ -42,9 +43,10 @@ def _thin(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def save(fig, out: Path, name: str, written: list[Path]) -> None:
-    """Write ``name.png`` (200 dpi) and ``name.svg``."""
+    """Write ``name.<ext>`` for each of :data:`FORMATS` (PNG at 200 dpi; SVG and PDF are vector)."""
     out.mkdir(parents=True, exist_ok=True)
-    for ext, kw in (("png", {"dpi": 200}), ("svg", {})):
+    for ext in FORMATS:
+        kw = {"dpi": 200} if ext == "png" else {}
         p = out / f"{name}.{ext}"
         fig.savefig(p, **kw)
         written.append(p)
@@ -127,8 +129,13 @@ def channels(series: Series, signal: str, ref_signal: str | None, comps: list[tu
 
 
 def derived_channels(series: Series, arrays: list[np.ndarray], comps: list[tuple[int, str, str]], title: str,
-                     out: Path, name: str, written: list[Path], zoom: tuple[float, float] | None = None):
-    """Like :func:`channels` for precomputed arrays (one per series entry)."""
+                     out: Path, name: str, written: list[Path], zoom: tuple[float, float] | None = None,
+                     symlog: dict[int, float] | None = None):
+    """Like :func:`channels` for precomputed arrays (one per series entry).
+
+    ``symlog`` maps row indices to the linear threshold of a symmetric-log axis, so a
+    torque of a few N m stays visible beside one of thousands.
+    """
     plt = _plt()
     ncol = 2 if zoom else 1
     fig, axes = plt.subplots(len(comps), ncol, figsize=(7 if zoom else 5.5, 2.0 * len(comps)), squeeze=False)
@@ -140,13 +147,15 @@ def derived_channels(series: Series, arrays: list[np.ndarray], comps: list[tuple
                 m = np.ones_like(t, bool) if col == 0 else (t >= zoom[0]) & (t <= zoom[1])
                 tt, yy = (_thin(t[m], arr[m, j]) if col == 0 else (t[m], arr[m, j]))
                 ax.plot(tt, yy, color=color(lab, k), lw=1.0, label=_label(lab))
+            if symlog is not None and row in symlog:
+                ax.set_yscale("symlog", linthresh=symlog[row])
             ax.set_ylabel(f"{cname} ({unit})")
             if row == len(comps) - 1:
                 ax.set_xlabel("t (s)")
             if col == 1:
                 ax.set_title(f"zoom {zoom[0]:g}-{zoom[1]:g} s", fontsize=8)
             if row == 0 and col == 0:
-                ax.legend(fontsize=7, ncol=min(5, len(series)))
+                ax.legend(fontsize=7, ncol=min(5, len(series)), loc="upper right")
     fig.suptitle(title)
     fig.tight_layout()
     save(fig, out, name, written)
@@ -179,5 +188,6 @@ def observer(series: Series, title: str, out: Path, name: str, written: list[Pat
 def inputs(series: Series, title: str, out: Path, name: str, written: list[Path], zoom: tuple[float, float]):
     """Thrust and the three torques, full run and a short zoom where chattering can be seen."""
     arrays = [np.column_stack([res.signal("thrust", v)[:, 0], res.signal("torques", v)]) for _, res, v in series]
-    comps = [(0, "u1", "N"), (1, "roll torque l u2", "N m"), (2, "pitch torque l u3", "N m"), (3, "yaw torque u4", "N m")]
-    derived_channels(series, arrays, comps, title, out, name, written, zoom=zoom)
+    comps = [(0, "u1", "N"), (1, "roll l u2", "N m, symlog"), (2, "pitch l u3", "N m, symlog"),
+             (3, "yaw u4", "N m, symlog")]
+    derived_channels(series, arrays, comps, title, out, name, written, zoom=zoom, symlog={1: 1.0, 2: 1.0, 3: 0.1})
