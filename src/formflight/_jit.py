@@ -15,6 +15,7 @@ if "FORMFLIGHT_CACHE_DIR" in os.environ and "NUMBA_CACHE_DIR" not in os.environ:
 import numba  # noqa: E402
 
 #: Scalar helpers: compiled once, cached on disk, inlined by LLVM into the kernel.
+FASTMATH = {"contract", "arcp", "nsz", "afn"}  # measured harmless to 1e-11 (speed-notes); not "reassoc", "nnan", "ninf"
 jit = numba.njit(cache=True, nogil=True)
 
 

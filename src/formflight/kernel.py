@@ -24,7 +24,7 @@ from . import layout as L
 from ._jit import jit, jit_parallel
 from .controllers import integrator_rate, law_term, sliding_variable
 from .disturbances import disturbance_eval
-from .dynamics import applied_input, attitude_from_virtual, drift, input_gain
+from .dynamics import attitude_from_virtual, drift, input_gain, thrust_direction
 from .formation import formation_integrator_rate, formation_law, relative_position
 from .mathfn import sig, sign
 from .observers import observer_rates
@@ -38,28 +38,45 @@ NWK = 48  # scratch floats per call
 
 
 @jit
-def reference_at(t, i, X, ci, g, ref, held, r):
-    """Reference of vehicle i at time t into ``r[0:12]``: pos(3), vel(3), acc(3), psi, psi', psi''.
+def fill_time_cache(t, hidx, ci, g, ref, dist, dsamp, dc, rc):
+    """Everything that depends on time only, once per distinct time: disturbances ``dc`` (V, 6) and
+    trajectory references ``rc`` (V, 12) = pos(3), vel(3), acc(3), psi, psi', psi'' (followers: only
+    their altitude entries, from the root's z_d plus offset)."""
+    for i in range(ci.shape[0]):
+        for j in range(6):
+            dc[i, j] = true_disturbance(t, hidx, i, dist, dsamp, j)
+        root = ci[i, L.I_ROOT]
+        if ci[i, L.I_LEADER] < 0:
+            for a in range(3):
+                p, v, acc = axis_eval(ref[i, a], t)
+                rc[i, a] = p
+                rc[i, 3 + a] = v
+                rc[i, 6 + a] = acc
+            p, v, acc = axis_eval(ref[i, 3], t)
+            rc[i, 9] = p
+            rc[i, 10] = v
+            rc[i, 11] = acc
+        else:
+            pz, vz, az = axis_eval(ref[root, 2], t)
+            rc[i, 2] = pz + g[i, L.G_DZ]
+            rc[i, 5] = vz
+            rc[i, 8] = az
 
-    A vehicle without a leader follows its own trajectory. A follower's
-    horizontal reference is its reference pose (6) driven by the held u_m: the
-    velocity is exact, the acceleration uses the formation output filter's rate;
+
+@jit
+def reference_at(i, X, ci, held, rc, r):
+    """Reference of vehicle i into ``r[0:12]``: pos(3), vel(3), acc(3), psi, psi', psi''.
+
+    A vehicle without a leader follows its own trajectory (from the time cache ``rc``).
+    A follower's horizontal reference is its reference pose (6) driven by the held u_m:
+    the velocity is exact, the acceleration uses the formation output filter's rate;
     its altitude is the root's z_d plus its offset.
     """
-    leader = ci[i, L.I_LEADER]
-    if leader < 0:
-        for a in range(3):
-            p, v, acc = axis_eval(ref[i, a], t)
-            r[a] = p
-            r[3 + a] = v
-            r[6 + a] = acc
-        p, v, acc = axis_eval(ref[i, 3], t)
-        r[9] = p
-        r[10] = v
-        r[11] = acc
+    if ci[i, L.I_LEADER] < 0:
+        for a in range(12):
+            r[a] = rc[i, a]
         return
     x = X[i]
-    root = ci[i, L.I_ROOT]
     psr = x[L.POSE + 2]
     c = math.cos(psr)
     s = math.sin(psr)
@@ -69,16 +86,15 @@ def reference_at(t, i, X, ci, g, ref, held, r):
     dvx = x[L.UMF + 1]
     dvy = x[L.UMF + 3]
     dw = x[L.UMF + 5]
-    pz, vz, az = axis_eval(ref[root, 2], t)
     r[0] = x[L.POSE]
     r[1] = x[L.POSE + 1]
-    r[2] = pz + g[i, L.G_DZ]
+    r[2] = rc[i, 2]
     r[3] = c * vx - s * vy
     r[4] = s * vx + c * vy
-    r[5] = vz
+    r[5] = rc[i, 5]
     r[6] = c * dvx - s * dvy + w * (-s * vx - c * vy)
     r[7] = s * dvx + c * dvy + w * (c * vx - s * vy)
-    r[8] = az
+    r[8] = rc[i, 8]
     r[9] = psr
     r[10] = w
     r[11] = dw
@@ -136,7 +152,7 @@ def true_disturbance(t, hidx, i, dist, dsamp, j):
 
 
 @jit
-def vehicle_update(t, hidx, i, X, mp, ci, g, ref, dist, dsamp, held, aux, wk):
+def vehicle_update(i, X, mp, ci, g, dc, rc, held, aux, wk):
     """Controller update of vehicle i at time t: writes ``held[i]`` and ``aux[i]``.
 
     Order: the formation law (54)-(55) (followers), the reference, the position
@@ -169,7 +185,7 @@ def vehicle_update(t, hidx, i, X, mp, ci, g, ref, dist, dsamp, held, aux, wk):
             ai[L.A_EM + a] = fe[3 + a]
             ai[L.A_UM + a] = hi[L.H_UM + a]
     r = wk[0:12]
-    reference_at(t, i, X, ci, g, ref, held, r)
+    reference_at(i, X, ci, held, rc, r)
     f = wk[12:18]
     b = wk[18:24]
     drift(x, p, f)
@@ -219,27 +235,46 @@ def vehicle_update(t, hidx, i, X, mp, ci, g, ref, dist, dsamp, held, aux, wk):
     ai[L.A_ATTCMD] = phd
     ai[L.A_ATTCMD + 1] = thd
     for j in range(6):
-        ai[L.A_D + j] = true_disturbance(t, hidx, i, dist, dsamp, j)
+        ai[L.A_D + j] = dc[i, j]
 
 
 @jit
-def vehicle_derivative(t, hidx, i, X, pp, mp, ci, g, ref, dist, dsamp, held, dX, wk):
-    """Rates of vehicle i's closed-loop state at time t with the held outputs: writes ``dX[i]``."""
+def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
+    """Rates of vehicle i's closed-loop state with the held outputs and the time cache: writes ``dX[i]``."""
     x = X[i]
     dx = dX[i]
     gi = g[i]
-    u = held[i, L.H_U:L.H_U + 4]
+    u1 = held[i, L.H_U]
     f = wk[12:18]
-    bu = wk[18:24]
+    # thrust direction at the measured attitude: shared by the plant (3) and the observer's applied input
+    rx, ry, rz = thrust_direction(x[3], x[4], x[5])
     # plant (1)-(2) with the true parameters
-    drift(x, pp[i], f)
-    applied_input(x, u, pp[i], bu)
-    for j in range(6):
-        dx[j] = x[6 + j]
-        dx[6 + j] = f[j] + bu[j] + true_disturbance(t, hidx, i, dist, dsamp, j)
-    # observer (21) with the model parameters and the applied input
-    drift(x, mp[i], f)
-    applied_input(x, u, mp[i], bu)
+    ppi = pp[i]
+    drift(x, ppi, f)
+    m = ppi[L.P_M]
+    dx[0] = x[6]
+    dx[1] = x[7]
+    dx[2] = x[8]
+    dx[3] = x[9]
+    dx[4] = x[10]
+    dx[5] = x[11]
+    dx[6] = f[0] + rx * u1 / m + dc[i, 0]
+    dx[7] = f[1] + ry * u1 / m + dc[i, 1]
+    dx[8] = f[2] + rz * u1 / m - ppi[L.P_G] + dc[i, 2]
+    dx[9] = f[3] + ppi[L.P_L] * held[i, L.H_U + 1] / ppi[L.P_IX] + dc[i, 3]
+    dx[10] = f[4] + ppi[L.P_L] * held[i, L.H_U + 2] / ppi[L.P_IY] + dc[i, 4]
+    dx[11] = f[5] + held[i, L.H_U + 3] / ppi[L.P_IZ] + dc[i, 5]
+    # observer (21) with the model parameters and the applied input (eq (3) at the measured attitude)
+    mpi = mp[i]
+    drift(x, mpi, f)
+    mm = mpi[L.P_M]
+    bu = wk[18:24]
+    bu[0] = rx * u1 / mm
+    bu[1] = ry * u1 / mm
+    bu[2] = rz * u1 / mm - mpi[L.P_G]
+    bu[3] = mpi[L.P_L] * held[i, L.H_U + 1] / mpi[L.P_IX]
+    bu[4] = mpi[L.P_L] * held[i, L.H_U + 2] / mpi[L.P_IY]
+    bu[5] = held[i, L.H_U + 3] / mpi[L.P_IZ]
     gd = gi[L.G_GD]
     for j in range(6):
         a, b = observer_rates(x[L.XHAT + j], x[6 + j], f[j] + bu[j], x[L.DHAT + j], gi[L.G_KD1 + j],
@@ -248,7 +283,7 @@ def vehicle_derivative(t, hidx, i, X, pp, mp, ci, g, ref, dist, dsamp, held, dX,
         dx[L.DHAT + j] = b
     # reference and controller integrators z' = -k2 sign(s)
     r = wk[0:12]
-    reference_at(t, i, X, ci, g, ref, held, r)
+    reference_at(i, X, ci, held, rc, r)
     kind = ci[i, L.I_KIND]
     fkind = ci[i, L.I_FILT]
     pq = gi[L.G_PQ]
@@ -309,16 +344,16 @@ def vehicle_derivative(t, hidx, i, X, pp, mp, ci, g, ref, dist, dsamp, held, dX,
 
 
 @jit
-def derivative_all(t, hidx, X, pp, mp, ci, g, ref, dist, dsamp, held, dX, wk):
+def derivative_all(X, pp, mp, ci, g, dc, rc, held, dX, wk):
     """Rates of every vehicle's closed-loop state."""
     for i in range(X.shape[0]):
-        vehicle_derivative(t, hidx, i, X, pp, mp, ci, g, ref, dist, dsamp, held, dX, wk)
+        vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk)
 
 
 @jit
-def update_all(t, hidx, X, mp, ci, g, ref, dist, dsamp, held, aux, wk):
+def update_all(X, mp, ci, g, dc, rc, held, aux, wk):
     for i in range(X.shape[0]):
-        vehicle_update(t, hidx, i, X, mp, ci, g, ref, dist, dsamp, held, aux, wk)
+        vehicle_update(i, X, mp, ci, g, dc, rc, held, aux, wk)
 
 
 @jit
@@ -335,19 +370,22 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
     k3_ = np.empty_like(X)
     k4_ = np.empty_like(X)
     xs = np.empty_like(X)
+    dc = np.zeros((3, nv, 6))
+    rc = np.zeros((3, nv, 12))
     for k in range(k0, k1 + 1):
         if k == k1 and k1 != nsteps:
             break
         t = k * dt
         hidx = 2 * k
+        fill_time_cache(t, hidx, ci, g, ref, dist, dsamp, dc[0], rc[0])
         updated = False
         if k % ctrl_every == 0:
-            update_all(t, hidx, X, mp, ci, g, ref, dist, dsamp, held, aux, wk)
+            update_all(X, mp, ci, g, dc[0], rc[0], held, aux, wk)
             updated = True
         if k % rec_every == 0:
             if not updated:
                 held_scratch[:, :] = held
-                update_all(t, hidx, X, mp, ci, g, ref, dist, dsamp, held_scratch, aux, wk)
+                update_all(X, mp, ci, g, dc[0], rc[0], held_scratch, aux, wk)
                 for i in range(nv):
                     for a in range(4):
                         aux[i, L.A_U + a] = held[i, L.H_U + a]
@@ -362,24 +400,26 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
         if k == nsteps:
             break
         if method == 0:
-            derivative_all(t, hidx, X, pp, mp, ci, g, ref, dist, dsamp, held, k1_, wk)
+            fill_time_cache(t + 0.5 * dt, hidx + 1, ci, g, ref, dist, dsamp, dc[1], rc[1])
+            fill_time_cache(t + dt, hidx + 2, ci, g, ref, dist, dsamp, dc[2], rc[2])
+            derivative_all(X, pp, mp, ci, g, dc[0], rc[0], held, k1_, wk)
             for i in range(nv):
                 for j in range(ns):
                     xs[i, j] = X[i, j] + 0.5 * dt * k1_[i, j]
-            derivative_all(t + 0.5 * dt, hidx + 1, xs, pp, mp, ci, g, ref, dist, dsamp, held, k2_, wk)
+            derivative_all(xs, pp, mp, ci, g, dc[1], rc[1], held, k2_, wk)
             for i in range(nv):
                 for j in range(ns):
                     xs[i, j] = X[i, j] + 0.5 * dt * k2_[i, j]
-            derivative_all(t + 0.5 * dt, hidx + 1, xs, pp, mp, ci, g, ref, dist, dsamp, held, k3_, wk)
+            derivative_all(xs, pp, mp, ci, g, dc[1], rc[1], held, k3_, wk)
             for i in range(nv):
                 for j in range(ns):
                     xs[i, j] = X[i, j] + dt * k3_[i, j]
-            derivative_all(t + dt, hidx + 2, xs, pp, mp, ci, g, ref, dist, dsamp, held, k4_, wk)
+            derivative_all(xs, pp, mp, ci, g, dc[2], rc[2], held, k4_, wk)
             for i in range(nv):
                 for j in range(ns):
                     X[i, j] += dt / 6.0 * (k1_[i, j] + 2.0 * k2_[i, j] + 2.0 * k3_[i, j] + k4_[i, j])
         else:
-            derivative_all(t, hidx, X, pp, mp, ci, g, ref, dist, dsamp, held, k1_, wk)
+            derivative_all(X, pp, mp, ci, g, dc[0], rc[0], held, k1_, wk)
             for i in range(nv):
                 for j in range(ns):
                     X[i, j] += dt * k1_[i, j]

@@ -63,7 +63,15 @@ def observer_rates(x2_hat, x2, f_plus_bu, d_hat, kd1, kd2, gd):
         ``(x2_hat', d_hat')``.
     """
     e = x2_hat - x2
-    return (f_plus_bu + d_hat - kd1 * phi1(e, gd), -kd2 * phi2(e, gd))
+    if e == 0.0:
+        return (f_plus_bu + d_hat, 0.0)
+    # one power serves both: |e|^(2 gd - 1) = (|e|^gd)^2 / |e|  (equal to 1 ulp)
+    ae = abs(e)
+    a = ae**gd
+    sg = a if e > 0.0 else -a
+    p1 = sg + e
+    p2 = gd * sg * a / ae + (1.0 + gd) * sg + e
+    return (f_plus_bu + d_hat - kd1 * p1, -kd2 * p2)
 
 
 @dataclass(frozen=True)
