@@ -22,3 +22,7 @@ jit = numba.njit(cache=True, nogil=True)
 def jit_parallel(fn):
     """Compile the batch driver: threads over runs (``prange``), cached on disk."""
     return numba.njit(cache=True, nogil=True, parallel=True)(fn)
+
+#: Small helpers that take arrays: inlined in numba's IR, so the array arguments cost no
+#: reference counting at the call (measured: a 6-channel disturbance lookup 280 -> ? ns).
+jit_inline = numba.njit(cache=True, nogil=True, inline="always")

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import layout as L
-from ._jit import jit
+from ._jit import jit, jit_inline
 from .errors import ConfigError
 from .validation import finite
 
@@ -120,11 +120,14 @@ def per_channel(d: Disturbance | Sequence[Disturbance]) -> tuple[Disturbance, ..
     return seq
 
 
-@jit
-def disturbance_eval(seg, t):
-    """Sum of the packed segments ``seg`` (shape (S, 6)) at time t."""
+@jit_inline
+def disturbance_eval(dist, i, j, t):
+    """Sum at time t of the packed segments ``dist[i, j]`` (shape (S, 6)) of vehicle i, channel j."""
     acc = 0.0
-    for k in range(seg.shape[0]):
-        if t >= seg[k, L.D_T0] and t < seg[k, L.D_T1]:
-            acc += seg[k, L.D_OFF] + seg[k, L.D_AMP] * math.sin(seg[k, L.D_W] * t + seg[k, L.D_PH])
+    for k in range(dist.shape[2]):
+        if t >= dist[i, j, k, L.D_T0] and t < dist[i, j, k, L.D_T1]:
+            acc += dist[i, j, k, L.D_OFF]
+            amp = dist[i, j, k, L.D_AMP]
+            if amp != 0.0:
+                acc += amp * math.sin(dist[i, j, k, L.D_W] * t + dist[i, j, k, L.D_PH])
     return acc

@@ -5,8 +5,8 @@ State order (fixed everywhere): ``x = [x, y, z, phi, theta, psi, x', y', z', phi
 paper's small-angle model uses Euler rates in place of body rates).
 Input order: ``u = [u1, u2, u3, u4]``: total thrust u1 (N), roll and pitch inputs
 u2, u3 (N; body torques ``l u2``, ``l u3``) and yaw torque u4 (N m).
-Parameter row: ``p = [m, g, l, Ix, Iy, Iz, kd, ktau]`` (see
-:meth:`formflight.params.VehicleParams.as_array`). Disturbances ``d`` are
+Parameter row: ``p = [m, g, l, Ix, Iy, Iz, kd, ktau, ...derived ratios]`` (see
+:meth:`formflight.params.VehicleParams.packed` and :mod:`formflight.layout`). Disturbances ``d`` are
 accelerations (m/s^2, rad/s^2) in the order ``[dx, dy, dz, dphi, dtheta, dpsi]``.
 
 All functions here are compiled with numba and work on scalars or 1-D float64
@@ -19,7 +19,8 @@ import math
 
 import numpy as np
 
-from ._jit import jit
+from . import layout as L
+from ._jit import jit, jit_inline
 
 
 @jit
@@ -98,7 +99,7 @@ def attitude_from_virtual(ux, uy, uz, psi_d, m, g, tilt_max, uz_floor):
     return (u1, phi_d, theta_d)
 
 
-@jit
+@jit_inline
 def drift(x, p, out):
     """The drift f(x) of the compact form (5), written into ``out[0:6]``.
 
@@ -107,33 +108,30 @@ def drift(x, p, out):
              \\dot\\theta\\dot\\psi\\tfrac{I_y - I_z}{I_x} - \\tfrac{k_\\tau}{I_x}\\dot\\phi,
              \\dot\\phi\\dot\\psi\\tfrac{I_z - I_x}{I_y} - \\tfrac{k_\\tau}{I_y}\\dot\\theta,
              \\dot\\phi\\dot\\theta\\tfrac{I_x - I_y}{I_z} - \\tfrac{k_\\tau}{I_z}\\dot\\psi]
+
+    ``p`` is a packed parameter row (the ratios are precomputed there).
     """
-    m = p[0]
-    ix = p[3]
-    iy = p[4]
-    iz = p[5]
-    kd = p[6]
-    kt = p[7]
-    out[0] = -kd / m * x[6]
-    out[1] = -kd / m * x[7]
-    out[2] = -kd / m * x[8]
-    out[3] = x[10] * x[11] * (iy - iz) / ix - kt / ix * x[9]
-    out[4] = x[9] * x[11] * (iz - ix) / iy - kt / iy * x[10]
-    out[5] = x[9] * x[10] * (ix - iy) / iz - kt / iz * x[11]
+    kdm = p[L.P_KDM]
+    out[0] = -kdm * x[6]
+    out[1] = -kdm * x[7]
+    out[2] = -kdm * x[8]
+    out[3] = x[10] * x[11] * p[L.P_CX] - p[L.P_KTX] * x[9]
+    out[4] = x[9] * x[11] * p[L.P_CY] - p[L.P_KTY] * x[10]
+    out[5] = x[9] * x[10] * p[L.P_CZ] - p[L.P_KTZ] * x[11]
 
 
-@jit
+@jit_inline
 def input_gain(p, out):
     """The input gains b of (5): ``b = diag[1, 1, 1, l/Ix, l/Iy, 1/Iz]`` into ``out[0:6]``."""
     out[0] = 1.0
     out[1] = 1.0
     out[2] = 1.0
-    out[3] = p[2] / p[3]
-    out[4] = p[2] / p[4]
-    out[5] = 1.0 / p[5]
+    out[3] = p[L.P_BX]
+    out[4] = p[L.P_BY]
+    out[5] = p[L.P_BZ]
 
 
-@jit
+@jit_inline
 def applied_input(x, u, p, out):
     """The input ``b u`` that the plant really receives, in the channel order of (5).
 
@@ -141,13 +139,13 @@ def applied_input(x, u, p, out):
     attitude rows: ``[l u2/Ix, l u3/Iy, u4/Iz]``. This is what the observer (21)
     must be fed (equations.md, "what b u means").
     """
-    ux, uy, uz = virtual_control(x[3], x[4], x[5], u[0], p[0], p[1])
+    ux, uy, uz = virtual_control(x[3], x[4], x[5], u[0], p[L.P_M], p[L.P_G])
     out[0] = ux
     out[1] = uy
     out[2] = uz
-    out[3] = p[2] * u[1] / p[3]
-    out[4] = p[2] * u[2] / p[4]
-    out[5] = u[3] / p[5]
+    out[3] = p[L.P_BX] * u[1]
+    out[4] = p[L.P_BY] * u[2]
+    out[5] = p[L.P_BZ] * u[3]
 
 
 @jit
@@ -176,9 +174,9 @@ def plant_rhs(x: np.ndarray, u: np.ndarray, d: np.ndarray, params) -> np.ndarray
     x : array (12,)
     u : array (4,)
     d : array (6,)
-    params : VehicleParams or array (8,)
+    params : VehicleParams or packed array (19,)
     """
-    p = np.asarray(params.as_array() if hasattr(params, "as_array") else params, dtype=float)
+    p = np.asarray(params.packed() if hasattr(params, "packed") else params, dtype=float)
     out = np.empty(12)
     plant_derivative(np.asarray(x, float), np.asarray(u, float), np.asarray(d, float), p, out)
     return out

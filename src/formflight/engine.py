@@ -75,8 +75,8 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
         _, offsets = s.roots()
         cf = s.sim.command_filter
         for i, v in enumerate(s.vehicles):
-            pp[b, i] = v.params.as_array()
-            mp[b, i] = v.model_params.as_array()
+            pp[b, i] = v.params.packed()
+            mp[b, i] = v.model_params.packed()
             row = g[b, i]
             v.controller.pack(row)
             row[L.G_FWN], row[L.G_FZ], row[L.G_FL] = cf.wn, cf.zeta, cf.lipschitz

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, jit_inline
 from .errors import ConfigError
 from .mathfn import sign_band, st_term
 from .validation import finite, nonnegative, vector
@@ -68,7 +68,7 @@ def formation_input_matrix(e_psi: float) -> np.ndarray:
     return np.array([[-c, s, 0.0], [-s, -c, 0.0], [0.0, 0.0, 1.0]])
 
 
-@jit
+@jit_inline
 def formation_law(e, ie, zm, f_m, e_psi, cm, km1, km3, band, u_out, s_out):
     """The formation controller (54)-(55).
 

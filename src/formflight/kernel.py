@@ -21,7 +21,7 @@ import numpy as np
 from numba import prange
 
 from . import layout as L
-from ._jit import jit, jit_parallel
+from ._jit import jit, jit_inline, jit_parallel
 from .controllers import integrator_rate, law_term, sliding_variable
 from .disturbances import disturbance_eval
 from .dynamics import attitude_from_virtual, drift, input_gain, thrust_direction
@@ -37,7 +37,7 @@ LEV2 = 2.0
 NWK = 48  # scratch floats per call
 
 
-@jit
+@jit_inline
 def fill_time_cache(t, hidx, ci, g, ref, dist, dsamp, dc, rc):
     """Everything that depends on time only, once per distinct time: disturbances ``dc`` (V, 6) and
     trajectory references ``rc`` (V, 12) = pos(3), vel(3), acc(3), psi, psi', psi'' (followers: only
@@ -48,22 +48,22 @@ def fill_time_cache(t, hidx, ci, g, ref, dist, dsamp, dc, rc):
         root = ci[i, L.I_ROOT]
         if ci[i, L.I_LEADER] < 0:
             for a in range(3):
-                p, v, acc = axis_eval(ref[i, a], t)
+                p, v, acc = axis_eval(ref, i, a, t)
                 rc[i, a] = p
                 rc[i, 3 + a] = v
                 rc[i, 6 + a] = acc
-            p, v, acc = axis_eval(ref[i, 3], t)
+            p, v, acc = axis_eval(ref, i, 3, t)
             rc[i, 9] = p
             rc[i, 10] = v
             rc[i, 11] = acc
         else:
-            pz, vz, az = axis_eval(ref[root, 2], t)
+            pz, vz, az = axis_eval(ref, root, 2, t)
             rc[i, 2] = pz + g[i, L.G_DZ]
             rc[i, 5] = vz
             rc[i, 8] = az
 
 
-@jit
+@jit_inline
 def reference_at(i, X, ci, held, rc, r):
     """Reference of vehicle i into ``r[0:12]``: pos(3), vel(3), acc(3), psi, psi', psi''.
 
@@ -100,7 +100,7 @@ def reference_at(i, X, ci, held, rc, r):
     r[11] = dw
 
 
-@jit
+@jit_inline
 def formation_errors(i, X, ci, g, out):
     """lam_x, lam_y, e_psi (7) and e_m (10) of follower i into ``out[0:6]``; returns the leader index."""
     j = ci[i, L.I_LEADER]
@@ -117,7 +117,7 @@ def formation_errors(i, X, ci, g, out):
     return j
 
 
-@jit
+@jit_inline
 def attitude_reference(x, gi, fkind, cmd_phi, cmd_theta, r, ar):
     """Attitude reference (value, rate, acceleration) for phi, theta (command filter) and psi (r).
 
@@ -142,16 +142,16 @@ def attitude_reference(x, gi, fkind, cmd_phi, cmd_theta, r, ar):
     ar[8] = r[11]
 
 
-@jit
+@jit_inline
 def true_disturbance(t, hidx, i, dist, dsamp, j):
     """The disturbance acting on channel j of vehicle i (segments plus sampled callable)."""
-    d = disturbance_eval(dist[i, j], t)
+    d = disturbance_eval(dist, i, j, t)
     if dsamp.shape[0] > 0:
         d += dsamp[hidx, i, j]
     return d
 
 
-@jit
+@jit_inline
 def vehicle_update(i, X, mp, ci, g, dc, rc, held, aux, wk):
     """Controller update of vehicle i at time t: writes ``held[i]`` and ``aux[i]``.
 
@@ -238,7 +238,7 @@ def vehicle_update(i, X, mp, ci, g, dc, rc, held, aux, wk):
         ai[L.A_D + j] = dc[i, j]
 
 
-@jit
+@jit_inline
 def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
     """Rates of vehicle i's closed-loop state with the held outputs and the time cache: writes ``dX[i]``."""
     x = X[i]
@@ -251,30 +251,30 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
     # plant (1)-(2) with the true parameters
     ppi = pp[i]
     drift(x, ppi, f)
-    m = ppi[L.P_M]
+    im = ppi[L.P_INVM]
     dx[0] = x[6]
     dx[1] = x[7]
     dx[2] = x[8]
     dx[3] = x[9]
     dx[4] = x[10]
     dx[5] = x[11]
-    dx[6] = f[0] + rx * u1 / m + dc[i, 0]
-    dx[7] = f[1] + ry * u1 / m + dc[i, 1]
-    dx[8] = f[2] + rz * u1 / m - ppi[L.P_G] + dc[i, 2]
-    dx[9] = f[3] + ppi[L.P_L] * held[i, L.H_U + 1] / ppi[L.P_IX] + dc[i, 3]
-    dx[10] = f[4] + ppi[L.P_L] * held[i, L.H_U + 2] / ppi[L.P_IY] + dc[i, 4]
-    dx[11] = f[5] + held[i, L.H_U + 3] / ppi[L.P_IZ] + dc[i, 5]
+    dx[6] = f[0] + rx * u1 * im + dc[i, 0]
+    dx[7] = f[1] + ry * u1 * im + dc[i, 1]
+    dx[8] = f[2] + rz * u1 * im - ppi[L.P_G] + dc[i, 2]
+    dx[9] = f[3] + ppi[L.P_BX] * held[i, L.H_U + 1] + dc[i, 3]
+    dx[10] = f[4] + ppi[L.P_BY] * held[i, L.H_U + 2] + dc[i, 4]
+    dx[11] = f[5] + ppi[L.P_BZ] * held[i, L.H_U + 3] + dc[i, 5]
     # observer (21) with the model parameters and the applied input (eq (3) at the measured attitude)
     mpi = mp[i]
     drift(x, mpi, f)
-    mm = mpi[L.P_M]
+    imm = mpi[L.P_INVM]
     bu = wk[18:24]
-    bu[0] = rx * u1 / mm
-    bu[1] = ry * u1 / mm
-    bu[2] = rz * u1 / mm - mpi[L.P_G]
-    bu[3] = mpi[L.P_L] * held[i, L.H_U + 1] / mpi[L.P_IX]
-    bu[4] = mpi[L.P_L] * held[i, L.H_U + 2] / mpi[L.P_IY]
-    bu[5] = held[i, L.H_U + 3] / mpi[L.P_IZ]
+    bu[0] = rx * u1 * imm
+    bu[1] = ry * u1 * imm
+    bu[2] = rz * u1 * imm - mpi[L.P_G]
+    bu[3] = mpi[L.P_BX] * held[i, L.H_U + 1]
+    bu[4] = mpi[L.P_BY] * held[i, L.H_U + 2]
+    bu[5] = mpi[L.P_BZ] * held[i, L.H_U + 3]
     gd = gi[L.G_GD]
     for j in range(6):
         a, b = observer_rates(x[L.XHAT + j], x[6 + j], f[j] + bu[j], x[L.DHAT + j], gi[L.G_KD1 + j],
@@ -343,14 +343,14 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
             dx[k] = 0.0
 
 
-@jit
+@jit_inline
 def derivative_all(X, pp, mp, ci, g, dc, rc, held, dX, wk):
     """Rates of every vehicle's closed-loop state."""
     for i in range(X.shape[0]):
         vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk)
 
 
-@jit
+@jit_inline
 def update_all(X, mp, ci, g, dc, rc, held, aux, wk):
     for i in range(X.shape[0]):
         vehicle_update(i, X, mp, ci, g, dc, rc, held, aux, wk)

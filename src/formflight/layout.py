@@ -33,9 +33,15 @@ UMF = 45
 NS = 51
 NPLANT = 12
 
-# plant / model parameter row
+# plant / model parameter row: the 8 physical parameters, then derived ratios (precomputed
+# once so that the step multiplies instead of dividing)
 P_M, P_G, P_L, P_IX, P_IY, P_IZ, P_KD, P_KT = range(8)
-NP = 8
+P_INVM = 8  # 1/m
+P_KDM = 9  # kd/m
+P_CX, P_CY, P_CZ = 10, 11, 12  # (Iy-Iz)/Ix, (Iz-Ix)/Iy, (Ix-Iy)/Iz
+P_KTX, P_KTY, P_KTZ = 13, 14, 15  # ktau/Ix, ktau/Iy, ktau/Iz
+P_BX, P_BY, P_BZ = 16, 17, 18  # l/Ix, l/Iy, 1/Iz: the input gains b of (5)
+NP = 19
 
 # integer settings of one vehicle
 I_KIND = 0  # controller kind (ControllerKind)

@@ -58,6 +58,13 @@ class VehicleParams:
         ix, iy, iz = self.inertia
         return [self.mass, self.gravity, self.arm_length, ix, iy, iz, self.drag_translational, self.drag_rotational]
 
+    def packed(self) -> list[float]:
+        """The engine's parameter row: :meth:`as_array` followed by the derived ratios of
+        :mod:`formflight.layout` (1/m, kd/m, the inertia ratios of (2), ktau/I, and b of (5))."""
+        m, g, l, ix, iy, iz, kd, kt = self.as_array()
+        return [m, g, l, ix, iy, iz, kd, kt, 1.0 / m, kd / m, (iy - iz) / ix, (iz - ix) / iy, (ix - iy) / iz,
+                kt / ix, kt / iy, kt / iz, l / ix, l / iy, 1.0 / iz]
+
     def replace(self, **changes: object) -> VehicleParams:
         """Return a copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)

@@ -47,7 +47,7 @@ class TrackingController:
         self.params = params
         self.limits = limits or Limits()
         self.command_filter = command_filter or CommandFilter()
-        self._mp = np.array([params.as_array()])
+        self._mp = np.array([params.packed()])
         self._ci = np.zeros((1, L.NI), dtype=np.int64)
         self._ci[0, L.I_KIND] = self.config.kind.code
         self._ci[0, L.I_OBS] = 1 if self.config.use_observer else 0

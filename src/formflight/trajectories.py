@@ -13,22 +13,28 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import layout as L
-from ._jit import jit
+from ._jit import jit, jit_inline
 from .errors import ConfigError
 from .validation import finite
 
 
-@jit
-def axis_eval(row, t):
-    """Value, rate and acceleration of one packed axis row at time t."""
-    ph = row[L.R_W] * t + row[L.R_PH]
-    sn = math.sin(ph)
-    cs = math.cos(ph)
-    a = row[L.R_A]
-    w = row[L.R_W]
-    p = row[L.R_C0] + row[L.R_C1] * t + row[L.R_C2] * t * t + a * sn
-    v = row[L.R_C1] + 2.0 * row[L.R_C2] * t + a * w * cs
-    acc = 2.0 * row[L.R_C2] - a * w * w * sn
+@jit_inline
+def axis_eval(ref, i, ax, t):
+    """Value, rate and acceleration at time t of axis ``ax`` of the packed reference ``ref[i]``."""
+    c0 = ref[i, ax, L.R_C0]
+    c1 = ref[i, ax, L.R_C1]
+    c2 = ref[i, ax, L.R_C2]
+    p = c0 + c1 * t + c2 * t * t
+    v = c1 + 2.0 * c2 * t
+    acc = 2.0 * c2
+    a = ref[i, ax, L.R_A]
+    if a != 0.0:
+        w = ref[i, ax, L.R_W]
+        ph = w * t + ref[i, ax, L.R_PH]
+        sn = math.sin(ph)
+        p += a * sn
+        v += a * w * math.cos(ph)
+        acc -= a * w * w * sn
     return (p, v, acc)
 
 
