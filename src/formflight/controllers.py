@@ -93,14 +93,25 @@ def law_term(kind, e1, e2, z, c, k1, k2, k3, pq, a, g1, r, eps, be, bs):
     tuple of float
         ``(w, s)``.
     """
+    if kind == L.K_NSTSTSM or kind == L.K_FNTSM:
+        # one power serves the surface and the law: |e2|^(2 - p/q) = e2^2 / |e2|^(p/q)
+        ae = abs(e2)
+        pw = ae**pq if ae > 0.0 else 0.0
+        sg = pw if e2 >= 0.0 else -pw  # sig^(p/q)(e2)
+        if be > 0.0 and ae < be:
+            lin = e2 * be ** (1.0 - pq)  # the band's straight line
+        else:
+            lin = e2 * ae / pw if ae > 0.0 else 0.0  # sig^(2 - p/q)(e2)
+        if kind == L.K_NSTSTSM:
+            s = e1 + sg / c
+            w = -c / pq * lin - k1 * st_term(s, k3, bs) + z
+        else:
+            s = e1 + a * sig(e1, g1) + c * sg
+            w = -(1.0 + a * g1 * abs(e1) ** (g1 - 1.0)) / (c * pq) * lin - k1 * s - k2 * sig_band(s, r, bs)
+        return (w, s)
     s = sliding_variable(kind, e1, e2, c, pq, a, g1)
-    if kind == L.K_NSTSTSM:
-        w = -c / pq * sig_band(e2, 2.0 - pq, be) - k1 * st_term(s, k3, bs) + z
-    elif kind == L.K_STSM:
+    if kind == L.K_STSM:
         w = -c * e2 - k1 * sig_band(s, 0.5, bs) + z
-    elif kind == L.K_FNTSM:
-        w = (-(1.0 + a * g1 * abs(e1) ** (g1 - 1.0)) / (c * pq) * sig_band(e2, 2.0 - pq, be)
-             - k1 * s - k2 * sig_band(s, r, bs))
     else:
         ae = abs(e1)
         if ae < eps:

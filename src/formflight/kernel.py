@@ -344,6 +344,33 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
 
 
 @jit_inline
+def state_ok(X, bound):
+    """True when every state is finite and within the bound (a branch-free scan the compiler vectorises)."""
+    nan_probe = 0.0
+    peak = 0.0
+    for i in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            v = X[i, j]
+            nan_probe += v * 0.0  # NaN if any state is inf or NaN
+            peak = max(peak, abs(v))
+    return nan_probe == 0.0 and peak <= bound
+
+
+@jit
+def locate_divergence(X, bound, step, status):
+    """Record the first offending (vehicle, state) and why, in ``status``."""
+    for i in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            v = X[i, j]
+            if not math.isfinite(v) or abs(v) > bound:
+                status[0] = L.S_NONFINITE if not math.isfinite(v) else L.S_BOUND
+                status[1] = step
+                status[2] = i
+                status[3] = j
+                return
+
+
+@jit_inline
 def derivative_all(X, pp, mp, ci, g, dc, rc, held, dX, wk):
     """Rates of every vehicle's closed-loop state."""
     for i in range(X.shape[0]):
@@ -372,6 +399,9 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
     xs = np.empty_like(X)
     dc = np.zeros((3, nv, 6))
     rc = np.zeros((3, nv, 12))
+    active = np.empty(nv, dtype=np.int64)  # followers carry the formation states, leaders do not
+    for i in range(nv):
+        active[i] = ns if ci[i, L.I_LEADER] >= 0 else L.POSE
     for k in range(k0, k1 + 1):
         if k == k1 and k1 != nsteps:
             break
@@ -404,37 +434,28 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
             fill_time_cache(t + dt, hidx + 2, ci, g, ref, dist, dsamp, dc[2], rc[2])
             derivative_all(X, pp, mp, ci, g, dc[0], rc[0], held, k1_, wk)
             for i in range(nv):
-                for j in range(ns):
+                for j in range(active[i]):
                     xs[i, j] = X[i, j] + 0.5 * dt * k1_[i, j]
             derivative_all(xs, pp, mp, ci, g, dc[1], rc[1], held, k2_, wk)
             for i in range(nv):
-                for j in range(ns):
+                for j in range(active[i]):
                     xs[i, j] = X[i, j] + 0.5 * dt * k2_[i, j]
             derivative_all(xs, pp, mp, ci, g, dc[1], rc[1], held, k3_, wk)
             for i in range(nv):
-                for j in range(ns):
+                for j in range(active[i]):
                     xs[i, j] = X[i, j] + dt * k3_[i, j]
             derivative_all(xs, pp, mp, ci, g, dc[2], rc[2], held, k4_, wk)
             for i in range(nv):
-                for j in range(ns):
+                for j in range(active[i]):
                     X[i, j] += dt / 6.0 * (k1_[i, j] + 2.0 * k2_[i, j] + 2.0 * k3_[i, j] + k4_[i, j])
         else:
             derivative_all(X, pp, mp, ci, g, dc[0], rc[0], held, k1_, wk)
             for i in range(nv):
-                for j in range(ns):
+                for j in range(active[i]):
                     X[i, j] += dt * k1_[i, j]
-        for i in range(nv):
-            for j in range(ns):
-                v = X[i, j]
-                if not math.isfinite(v):
-                    status[0] = L.S_NONFINITE
-                elif abs(v) > bound:
-                    status[0] = L.S_BOUND
-                if status[0] != L.S_OK:
-                    status[1] = k + 1
-                    status[2] = i
-                    status[3] = j
-                    return
+        if not state_ok(X, bound):
+            locate_divergence(X, bound, k + 1, status)
+            return
 
 
 @jit_parallel
