@@ -136,7 +136,7 @@ def _sample_functions(scenarios: Sequence[Scenario]) -> np.ndarray:
 
 
 def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float], None] | None = None,
-                   chunk_steps: int | None = None) -> BatchResult:
+                   chunk_steps: int | None = None, threads: int | None = None) -> BatchResult:
     """Run scenarios of one shape together and return one :class:`SimResult` per scenario.
 
     Parameters
@@ -146,8 +146,11 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
         Called with the completed fraction (0-1) after each chunk of steps.
     chunk_steps : int, optional
         Steps per kernel call (default: all at once, or about 1/50 of the run with ``progress``).
+    threads : int, optional
+        1 runs on the calling thread; otherwise runs are spread over numba's threads
+        (``numba.set_num_threads`` / ``NUMBA_NUM_THREADS``). A single run always uses one thread.
     """
-    from .kernel import run_batch
+    from .kernel import run_batch, run_serial
 
     packed = pack(scenarios)
     s0 = scenarios[0]
@@ -166,7 +169,8 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     k0 = 0
     while True:
         k1 = min(n, k0 + chunk_steps)
-        run_batch(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist, packed.dsamp,
+        driver = run_serial if nb == 1 or threads == 1 else run_batch
+        driver(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist, packed.dsamp,
                   sim.dt, k0, k1, n, sim.control_every, sim.record_every, method, sim.divergence_bound,
                   rec_state, rec_aux, status)
         if progress is not None:

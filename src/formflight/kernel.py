@@ -386,73 +386,73 @@ def update_all(X, mp, ci, g, dc, rc, held, aux, wk):
 @jit
 def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
             bound, rec_state, rec_aux, status):
-    """Advance one run from global step k0 to k1 (records at multiples of rec_every, k1 included if final)."""
+    """Advance one run from global step k0 to k1 (records at multiples of rec_every, k1 included if final).
+
+    Each inlined piece (time cache, controller update, derivative) has a single call site,
+    inside a loop over RK4 stages, which keeps the compiled code (and compile time) small.
+    """
     nv = X.shape[0]
     ns = X.shape[1]
     wk = np.empty(NWK)
     aux = np.zeros((nv, L.NA))
     held_scratch = np.empty_like(held)
-    k1_ = np.empty_like(X)
-    k2_ = np.empty_like(X)
-    k3_ = np.empty_like(X)
-    k4_ = np.empty_like(X)
+    kk = np.empty((4, nv, ns))
     xs = np.empty_like(X)
     dc = np.zeros((3, nv, 6))
     rc = np.zeros((3, nv, 12))
     active = np.empty(nv, dtype=np.int64)  # followers carry the formation states, leaders do not
     for i in range(nv):
         active[i] = ns if ci[i, L.I_LEADER] >= 0 else L.POSE
+    n_stage = 4 if method == 0 else 1
+    n_times = 3 if method == 0 else 1
     for k in range(k0, k1 + 1):
         if k == k1 and k1 != nsteps:
             break
         t = k * dt
         hidx = 2 * k
-        fill_time_cache(t, hidx, ci, g, ref, dist, dsamp, dc[0], rc[0])
-        updated = False
-        if k % ctrl_every == 0:
-            update_all(X, mp, ci, g, dc[0], rc[0], held, aux, wk)
-            updated = True
-        if k % rec_every == 0:
-            if not updated:
+        for c in range(n_times):  # t, t + dt/2, t + dt
+            fill_time_cache(t + 0.5 * dt * c, hidx + c, ci, g, ref, dist, dsamp, dc[c], rc[c])
+        control = k % ctrl_every == 0
+        record = k % rec_every == 0
+        if control or record:
+            if not control:  # a recording between updates: evaluate the law without applying it
                 held_scratch[:, :] = held
-                update_all(X, mp, ci, g, dc[0], rc[0], held_scratch, aux, wk)
-                for i in range(nv):
-                    for a in range(4):
-                        aux[i, L.A_U + a] = held[i, L.H_U + a]
-                    for a in range(3):
-                        aux[i, L.A_V + a] = held[i, L.H_V + a]
-                        aux[i, L.A_UM + a] = held[i, L.H_UM + a]
-                    aux[i, L.A_ATTCMD] = held[i, L.H_ATTCMD]
-                    aux[i, L.A_ATTCMD + 1] = held[i, L.H_ATTCMD + 1]
-            ir = k // rec_every
-            rec_state[ir] = X
-            rec_aux[ir] = aux
+            target = held if control else held_scratch
+            update_all(X, mp, ci, g, dc[0], rc[0], target, aux, wk)
+            if record:
+                if not control:
+                    for i in range(nv):
+                        for a in range(4):
+                            aux[i, L.A_U + a] = held[i, L.H_U + a]
+                        for a in range(3):
+                            aux[i, L.A_V + a] = held[i, L.H_V + a]
+                            aux[i, L.A_UM + a] = held[i, L.H_UM + a]
+                        aux[i, L.A_ATTCMD] = held[i, L.H_ATTCMD]
+                        aux[i, L.A_ATTCMD + 1] = held[i, L.H_ATTCMD + 1]
+                ir = k // rec_every
+                rec_state[ir] = X
+                rec_aux[ir] = aux
         if k == nsteps:
             break
+        for st in range(n_stage):
+            if st == 0:
+                xs[:, :] = X
+                tc = 0
+            else:
+                h = dt if st == 3 else 0.5 * dt
+                tc = 2 if st == 3 else 1
+                for i in range(nv):
+                    for j in range(active[i]):
+                        xs[i, j] = X[i, j] + h * kk[st - 1, i, j]
+            derivative_all(xs, pp, mp, ci, g, dc[tc], rc[tc], held, kk[st], wk)
         if method == 0:
-            fill_time_cache(t + 0.5 * dt, hidx + 1, ci, g, ref, dist, dsamp, dc[1], rc[1])
-            fill_time_cache(t + dt, hidx + 2, ci, g, ref, dist, dsamp, dc[2], rc[2])
-            derivative_all(X, pp, mp, ci, g, dc[0], rc[0], held, k1_, wk)
             for i in range(nv):
                 for j in range(active[i]):
-                    xs[i, j] = X[i, j] + 0.5 * dt * k1_[i, j]
-            derivative_all(xs, pp, mp, ci, g, dc[1], rc[1], held, k2_, wk)
-            for i in range(nv):
-                for j in range(active[i]):
-                    xs[i, j] = X[i, j] + 0.5 * dt * k2_[i, j]
-            derivative_all(xs, pp, mp, ci, g, dc[1], rc[1], held, k3_, wk)
-            for i in range(nv):
-                for j in range(active[i]):
-                    xs[i, j] = X[i, j] + dt * k3_[i, j]
-            derivative_all(xs, pp, mp, ci, g, dc[2], rc[2], held, k4_, wk)
-            for i in range(nv):
-                for j in range(active[i]):
-                    X[i, j] += dt / 6.0 * (k1_[i, j] + 2.0 * k2_[i, j] + 2.0 * k3_[i, j] + k4_[i, j])
+                    X[i, j] += dt / 6.0 * (kk[0, i, j] + 2.0 * kk[1, i, j] + 2.0 * kk[2, i, j] + kk[3, i, j])
         else:
-            derivative_all(X, pp, mp, ci, g, dc[0], rc[0], held, k1_, wk)
             for i in range(nv):
                 for j in range(active[i]):
-                    X[i, j] += dt * k1_[i, j]
+                    X[i, j] += dt * kk[0, i, j]
         if not state_ok(X, bound):
             locate_divergence(X, bound, k + 1, status)
             return
@@ -463,6 +463,16 @@ def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl
               bound, rec_state, rec_aux, status):
     """Advance every run of the batch (threads over runs); runs that diverged are left as they are."""
     for b in prange(X.shape[0]):
+        if status[b, 0] == L.S_OK:
+            run_one(X[b], held[b], pp[b], mp[b], ci, g[b], ref[b], dist[b], dsamp, dt, k0, k1, nsteps,
+                    ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b])
+
+
+@jit
+def run_serial(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
+               bound, rec_state, rec_aux, status):
+    """:func:`run_batch` on one thread (used for a single run: no thread pool to start or compile)."""
+    for b in range(X.shape[0]):
         if status[b, 0] == L.S_OK:
             run_one(X[b], held[b], pp[b], mp[b], ci, g[b], ref[b], dist[b], dsamp, dt, k0, k1, nsteps,
                     ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b])
