@@ -149,3 +149,25 @@ def test_result_records_configuration(e1_nststsm):
     assert cfg["sim"]["dt"] == 1e-3 and cfg["sim"]["integrator"] == "rk4"
     assert cfg["sim"]["command_filter"]["wn"] == 100.0
     assert cfg["vehicles"][0]["limits"]["tilt_max"] == pytest.approx(math.radians(60))
+
+
+def test_online_summary_matches_recorded_metrics(e1_nststsm):
+    """The kernel's online summary equals the metrics computed from the full recording (1e-12 / one step)."""
+    t = e1_nststsm.time
+    e = e1_nststsm.signal("position_error", 0)
+    s = e1_nststsm.summary["uav"]
+    for j, a in enumerate("xyz"):
+        assert abs(s["convergence_time"][a] - convergence_time(t, e[:, j], 0.01)) < 1e-9
+    mx, rms = steady_state_error(t, np.linalg.norm(e, axis=1), 10.0, 20.0)
+    assert abs(s["steady_max"] - mx) < 1e-12
+    assert abs(s["steady_rms"] - rms) < 1e-12
+
+
+def test_decimated_batch_keeps_summary():
+    """Recording only the end points leaves the online summary unchanged (it does not depend on recording)."""
+    s = circle_scenario(t_final=4.0)
+    full = ff.simulate(s)
+    thin = ff.simulate(s.with_sim(record_every=s.sim.n_steps))
+    assert thin.state.shape[0] == 2
+    assert thin.summary == full.summary
+    np.testing.assert_array_equal(thin.state[-1], full.state[-1])

@@ -163,6 +163,8 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     rec_state = np.full((nb, nrec, nv, L.NS), np.nan)
     rec_aux = np.full((nb, nrec, nv, L.NA), np.nan)
     status = np.zeros((nb, 4), dtype=np.int64)
+    summ = np.zeros((nb, nv, L.NM))
+    summ[:, :, L.M_TOUT:L.M_TOUT + 3] = -1.0
     method = 0 if sim.integrator is Integrator.RK4 else 1
     if chunk_steps is None:
         chunk_steps = max(1, n // 50) if progress is not None else n
@@ -172,7 +174,7 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
         driver = run_serial if nb == 1 or threads == 1 else run_batch
         driver(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist, packed.dsamp,
                   sim.dt, k0, k1, n, sim.control_every, sim.record_every, method, sim.divergence_bound,
-                  rec_state, rec_aux, status)
+                  rec_state, rec_aux, status, summ, sim.summary_band, sim.steady_start)
         if progress is not None:
             progress(k1 / n)
         if k1 >= n or np.all(status[:, 0] != L.S_OK):
@@ -191,8 +193,30 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
         runs.append(SimResult(time=time, vehicles=tuple(v.name for v in s.vehicles), state=rec_state[b],
                               aux=rec_aux[b], config=resolved_config(s), seed=s.seed,
                               status="ok" if code == L.S_OK else STATUS_TEXT[code], message=message,
-                              arm_lengths=packed.pp[b, :, L.P_L].copy(), diverged_at=t_div))
+                              arm_lengths=packed.pp[b, :, L.P_L].copy(), diverged_at=t_div,
+                              summary=_summary(s, summ[b], t_div)))
     return BatchResult(runs)
+
+
+def _summary(s: Scenario, summ: np.ndarray, t_div: float | None) -> dict[str, dict[str, object]]:
+    """Online figures of merit per vehicle (computed in the kernel at every controller update)."""
+    sim = s.sim
+    out = {}
+    for i, v in enumerate(s.vehicles):
+        m = summ[i]
+        conv = {}
+        for a, name in enumerate(("x", "y", "z")):
+            last = m[L.M_TOUT + a]
+            if t_div is not None or last >= sim.t_final - sim.control_period / 2:
+                conv[name] = float("nan")  # diverged, or still outside the band at the end
+            else:
+                conv[name] = 0.0 if last < 0 else float(last + sim.control_period)
+        n = max(m[L.M_SSN], 1.0)
+        out[v.name] = {"convergence_time": conv, "band": sim.summary_band, "steady_from": sim.steady_start,
+                       "steady_max": float(m[L.M_SSMAX]), "steady_rms": float(np.sqrt(m[L.M_SSSQ] / n)),
+                       "attitude_steady_max": float(m[L.M_ATTMAX]), "peak_thrust": float(m[L.M_U1PK]),
+                       "peak_inputs": [float(x) for x in m[L.M_TQPK:L.M_TQPK + 3]]}
+    return out
 
 
 def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = None) -> SimResult:

@@ -344,6 +344,31 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
 
 
 @jit_inline
+def summarise(t, X, aux, summ, band, t_steady):
+    """Update the online summary (:data:`formflight.layout.M_TOUT` ...) after a controller update."""
+    for i in range(X.shape[0]):
+        e2 = 0.0
+        for a in range(3):
+            e = X[i, a] - aux[i, L.A_RP + a]
+            e2 += e * e
+            if abs(e) > band:
+                summ[i, L.M_TOUT + a] = t
+        summ[i, L.M_U1PK] = max(summ[i, L.M_U1PK], abs(aux[i, L.A_U]))
+        for a in range(3):
+            summ[i, L.M_TQPK + a] = max(summ[i, L.M_TQPK + a], abs(aux[i, L.A_U + 1 + a]))
+        if t >= t_steady:
+            en = math.sqrt(e2)
+            summ[i, L.M_SSMAX] = max(summ[i, L.M_SSMAX], en)
+            summ[i, L.M_SSSQ] += e2
+            summ[i, L.M_SSN] += 1.0
+            ea = 0.0
+            for a in range(2):
+                d = X[i, 3 + a] - aux[i, L.A_AR + a]
+                ea += d * d
+            summ[i, L.M_ATTMAX] = max(summ[i, L.M_ATTMAX], math.sqrt(ea))
+
+
+@jit_inline
 def state_ok(X, bound):
     """True when every state is finite and within the bound (a branch-free scan the compiler vectorises)."""
     nan_probe = 0.0
@@ -385,7 +410,7 @@ def update_all(X, mp, ci, g, dc, rc, held, aux, wk):
 
 @jit
 def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
-            bound, rec_state, rec_aux, status):
+            bound, rec_state, rec_aux, status, summ, band, t_steady):
     """Advance one run from global step k0 to k1 (records at multiples of rec_every, k1 included if final).
 
     Each inlined piece (time cache, controller update, derivative) has a single call site,
@@ -419,6 +444,8 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
                 held_scratch[:, :] = held
             target = held if control else held_scratch
             update_all(X, mp, ci, g, dc[0], rc[0], target, aux, wk)
+            if control:
+                summarise(t, X, aux, summ, band, t_steady)
             if record:
                 if not control:
                     for i in range(nv):
@@ -460,19 +487,21 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
 
 @jit_parallel
 def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
-              bound, rec_state, rec_aux, status):
+              bound, rec_state, rec_aux, status, summ, band, t_steady):
     """Advance every run of the batch (threads over runs); runs that diverged are left as they are."""
     for b in prange(X.shape[0]):
         if status[b, 0] == L.S_OK:
             run_one(X[b], held[b], pp[b], mp[b], ci, g[b], ref[b], dist[b], dsamp, dt, k0, k1, nsteps,
-                    ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b])
+                    ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b], summ[b], band,
+                    t_steady)
 
 
 @jit
 def run_serial(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
-               bound, rec_state, rec_aux, status):
+               bound, rec_state, rec_aux, status, summ, band, t_steady):
     """:func:`run_batch` on one thread (used for a single run: no thread pool to start or compile)."""
     for b in range(X.shape[0]):
         if status[b, 0] == L.S_OK:
             run_one(X[b], held[b], pp[b], mp[b], ci, g[b], ref[b], dist[b], dsamp, dt, k0, k1, nsteps,
-                    ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b])
+                    ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b], summ[b], band,
+                    t_steady)

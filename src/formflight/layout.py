@@ -128,3 +128,14 @@ F_LINEAR, F_LEVANT = range(2)
 
 # divergence status codes
 S_OK, S_NONFINITE, S_BOUND = range(3)
+
+# online summary metrics of one vehicle, updated at every controller update (so a batch can
+# run with recording reduced to the end points and still report its figures of merit)
+M_TOUT = 0  # 3: last update time with |e_pos_j| > band (convergence time = next update time)
+M_SSMAX = 3  # max |e_pos| (norm) for t >= t_steady
+M_SSSQ = 4  # sum of |e_pos|^2 for t >= t_steady
+M_SSN = 5  # number of samples in that sum
+M_ATTMAX = 6  # max roll/pitch error norm for t >= t_steady
+M_U1PK = 7  # peak thrust
+M_TQPK = 8  # 3: peak |u2|, |u3|, |u4|
+NM = 11

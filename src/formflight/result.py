@@ -84,6 +84,13 @@ class SimResult:
         Human-readable status: on divergence, when, which vehicle and which state.
     arm_lengths : ndarray (V,)
         l of each vehicle's plant, to turn u2, u3 into torques.
+    diverged_at : float or None
+        Time of divergence.
+    summary : dict
+        Online figures of merit per vehicle, computed by the kernel at every controller
+        update (available even when recording is decimated): convergence time per axis
+        (band ``sim.summary_band``), steady max/RMS of the position error norm from
+        ``sim.steady_from``, roll/pitch steady max, peak thrust and inputs.
     """
 
     time: np.ndarray
@@ -96,6 +103,7 @@ class SimResult:
     message: str = "ok"
     arm_lengths: np.ndarray = field(default_factory=lambda: np.zeros(0))
     diverged_at: float | None = None
+    summary: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:

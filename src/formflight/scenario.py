@@ -86,6 +86,10 @@ class SimConfig:
     divergence_bound : float
         A run stops when any state is non-finite or exceeds this magnitude.
     command_filter : CommandFilter
+    summary_band : float
+        Band (m) of the online convergence time in :attr:`SimResult.summary`.
+    steady_from : float or None
+        Start (s) of the online steady-state window (default: ``t_final / 2``).
     """
 
     dt: float = 5e-4
@@ -95,9 +99,14 @@ class SimConfig:
     record_every: int = 1
     divergence_bound: float = 1e6
     command_filter: CommandFilter = field(default_factory=CommandFilter)
+    summary_band: float = 0.01
+    steady_from: float | None = None
 
     def __post_init__(self) -> None:
         positive("sim.dt", self.dt)
+        positive("sim.summary_band", self.summary_band)
+        if self.steady_from is not None and not 0 <= finite("sim.steady_from", self.steady_from) < self.t_final:
+            raise ConfigError("sim.steady_from", self.steady_from, f"0 <= steady_from < t_final = {self.t_final}")
         positive("sim.t_final", self.t_final)
         if self.t_final < self.dt:
             raise ConfigError("sim.t_final", self.t_final, f">= dt = {self.dt}")
@@ -119,6 +128,10 @@ class SimConfig:
     @property
     def control_period(self) -> float:
         return self.control_every * self.dt
+
+    @property
+    def steady_start(self) -> float:
+        return self.t_final / 2 if self.steady_from is None else float(self.steady_from)
 
 
 def _vec3(name: str, v: Sequence[float]) -> tuple[float, float, float]:
