@@ -147,10 +147,11 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     chunk_steps : int, optional
         Steps per kernel call (default: all at once, or about 1/50 of the run with ``progress``).
     threads : int, optional
-        1 runs on the calling thread; otherwise runs are spread over numba's threads
-        (``numba.set_num_threads`` / ``NUMBA_NUM_THREADS``). A single run always uses one thread.
+        Threads to spread the runs over (default: numba's setting, ``NUMBA_NUM_THREADS``).
     """
-    from .kernel import run_batch, run_serial
+    import numba
+
+    from .kernel import run_batch
 
     packed = pack(scenarios)
     s0 = scenarios[0]
@@ -168,18 +169,23 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     method = 0 if sim.integrator is Integrator.RK4 else 1
     if chunk_steps is None:
         chunk_steps = max(1, n // 50) if progress is not None else n
-    k0 = 0
-    while True:
-        k1 = min(n, k0 + chunk_steps)
-        driver = run_serial if nb == 1 or threads == 1 else run_batch
-        driver(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist, packed.dsamp,
-                  sim.dt, k0, k1, n, sim.control_every, sim.record_every, method, sim.divergence_bound,
-                  rec_state, rec_aux, status, summ, sim.summary_band, sim.steady_start)
-        if progress is not None:
-            progress(k1 / n)
-        if k1 >= n or np.all(status[:, 0] != L.S_OK):
-            break
-        k0 = k1
+    saved_threads = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        k0 = 0
+        while True:
+            k1 = min(n, k0 + chunk_steps)
+            run_batch(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist, packed.dsamp,
+                      sim.dt, k0, k1, n, sim.control_every, sim.record_every, method, sim.divergence_bound,
+                      rec_state, rec_aux, status, summ, sim.summary_band, sim.steady_start)
+            if progress is not None:
+                progress(k1 / n)
+            if k1 >= n or np.all(status[:, 0] != L.S_OK):
+                break
+            k0 = k1
+    finally:
+        numba.set_num_threads(saved_threads)
     time = np.arange(nrec) * sim.dt * sim.record_every
     runs = []
     for b, s in enumerate(scenarios):

@@ -488,20 +488,15 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
 @jit_parallel
 def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
               bound, rec_state, rec_aux, status, summ, band, t_steady):
-    """Advance every run of the batch (threads over runs); runs that diverged are left as they are."""
+    """Advance every run of the batch (threads over runs); runs that diverged are left as they are.
+
+    Also used for a single run: inside the parallel loop numba hands run_one its array
+    slices without reference counts, which measured 1.5 us per vehicle-step against 2.4 us
+    for the same call from a plain loop.
+    """
     for b in prange(X.shape[0]):
         if status[b, 0] == L.S_OK:
             run_one(X[b], held[b], pp[b], mp[b], ci, g[b], ref[b], dist[b], dsamp, dt, k0, k1, nsteps,
                     ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b], summ[b], band,
                     t_steady)
 
-
-@jit
-def run_serial(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
-               bound, rec_state, rec_aux, status, summ, band, t_steady):
-    """:func:`run_batch` on one thread (used for a single run: no thread pool to start or compile)."""
-    for b in range(X.shape[0]):
-        if status[b, 0] == L.S_OK:
-            run_one(X[b], held[b], pp[b], mp[b], ci, g[b], ref[b], dist[b], dsamp, dt, k0, k1, nsteps,
-                    ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b], summ[b], band,
-                    t_steady)

@@ -1,0 +1,354 @@
+"""formflight benchmark suite: every figure measured in one run, medians with spread.
+
+Usage: python benchmarks/run.py [--out DIR] [--quick]
+Writes DIR/RESULTS.md and DIR/results.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import formflight as ff  # noqa: E402
+from formflight import scenario_file  # noqa: E402
+
+TARGETS = {
+    "formation_vehicle_steps_per_s": 300_000,
+    "batch1000_vehicle_steps_per_s": 1_500_000,
+    "speedup_vs_reference": 100,
+    "cold_start_s": 10.0,
+    "warm_start_s": 2.0,
+    "batch1000_peak_rss_mb": 2048,
+}
+
+
+def timed(fn, repeats: int) -> dict:
+    """Median and spread (min, max) of ``repeats`` timings of ``fn()`` (after the caller's warm-up)."""
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return {"median_s": statistics.median(ts), "min_s": min(ts), "max_s": max(ts), "repeats": repeats}
+
+
+def machine() -> dict:
+    model = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    versions = {}
+    for pkg in ("formflight", "numpy", "numba", "llvmlite", "scipy", "rotorpy"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    import numba
+
+    return {"cpu": model, "cores": os.cpu_count(), "numba_threads": numba.config.NUMBA_NUM_THREADS,
+            "threading_layer": numba.config.THREADING_LAYER, "python": platform.python_version(),
+            "platform": platform.platform(), "versions": versions}
+
+
+# --------------------------------------------------------------------------- scenarios
+
+def formation_scenario(dt: float = 1e-3) -> ff.Scenario:
+    return scenario_file.load("paper-formation", {"sim.dt": dt}).scenario
+
+
+def circle_nststsm(dt: float = 1e-3, t_final: float = 20.0) -> ff.Scenario:
+    return scenario_file.load("paper-circle", {"sim.dt": dt, "sim.t_final": t_final}).scenario
+
+
+def monte_carlo(n: int, seed: int = 2026, dt: float = 1e-3) -> list[ff.Scenario]:
+    """n circle runs: initial position +-0.2 m per axis, disturbance 0.5 +-20% on every channel,
+    plant mass 2 kg +-20% (the controller keeps the nominal 2 kg), one child seed per run."""
+    base = circle_nststsm(dt)
+    base = base.with_sim(record_every=base.sim.n_steps)  # end points only; figures from the online summary
+    v0 = base.vehicles[0]
+    out = []
+    for child in np.random.SeedSequence(seed).spawn(n):
+        rng = np.random.default_rng(child)
+        pos = tuple(rng.uniform(-0.2, 0.2, 3))
+        d = ff.constant(0.5 * rng.uniform(0.8, 1.2))
+        mass = 2.0 * rng.uniform(0.8, 1.2)
+        v = v0.replace(position=pos, disturbance=d, params=ff.PAPER.replace(mass=mass), model=ff.PAPER)
+        out.append(base.replace(vehicles=(v,), seed=int(child.generate_state(1)[0])))
+    return out
+
+
+# --------------------------------------------------------------------------- benchmarks
+
+def bench_formation(quick: bool) -> dict:
+    s = formation_scenario()
+    ff.simulate(s)  # warm-up (compilation)
+    t = timed(lambda: ff.simulate(s), 3 if quick else 5)
+    vs = s.sim.n_steps * len(s.vehicles)
+    return {"what": "paper-formation, 3 vehicles, 50 s, dt = 1e-3, RK4, full recording", **t,
+            "vehicle_steps": vs, "vehicle_steps_per_s": vs / t["median_s"]}
+
+
+def bench_batch(quick: bool) -> dict:
+    sizes = (1, 10, 100) if quick else (1, 10, 100, 1000)
+    ff.simulate_batch(monte_carlo(2))  # warm-up of the threaded driver
+    rows = []
+    for n in sizes:
+        runs = monte_carlo(n)
+        res = None
+
+        def go() -> None:
+            nonlocal res
+            res = ff.simulate_batch(runs)
+
+        t = timed(go, 3 if n < 1000 or not quick else 1)
+        vs = n * runs[0].sim.n_steps
+        conv = [max(r.summary["uav"]["convergence_time"].values()) for r in res.runs]
+        rows.append({"runs": n, **t, "vehicle_steps": vs, "vehicle_steps_per_s": vs / t["median_s"],
+                     "diverged": int(sum(not r.ok for r in res.runs)),
+                     "convergence_time_median_s": float(np.nanmedian(conv)),
+                     "steady_max_median_m": float(np.median([r.summary["uav"]["steady_max"] for r in res.runs]))})
+    return {"what": "paper-circle NSTSTSM, 20 s, dt = 1e-3, RK4, randomised x0 / disturbance / mass (seed 2026), "
+                    "recording reduced to end points + online summary", "rows": rows}
+
+
+def bench_reference(quick: bool) -> dict:
+    import reference_loop
+
+    t_final = 0.5 if quick else 1.0
+    s = circle_nststsm(t_final=t_final)
+    ff.simulate(s)
+    t_ff = timed(lambda: ff.simulate(s), 5)
+    t0 = time.perf_counter()
+    ts, pos = reference_loop.simulate(t_final)
+    t_ref = time.perf_counter() - t0
+    res = ff.simulate(s.with_sim(dt=1e-3))
+    diff = float(np.max(np.abs(res.signal("position", 0)[:: int(round(1e-3 / s.sim.dt))][: len(ts)] - pos)))
+    n = len(ts) - 1
+    return {"what": f"experiment 1, {t_final:g} s at 1 kHz: formflight (RK4, dt = 1e-3) against plain Python + "
+                    "solve_ivp (RK45, rtol 1e-10) per control step",
+            "formflight_median_s": t_ff["median_s"], "reference_s": t_ref, "steps": n,
+            "speedup": t_ref / t_ff["median_s"], "max_position_difference_m": diff}
+
+
+def bench_rotorpy(quick: bool) -> dict:
+    try:
+        from rotorpy.controllers.quadrotor_control import SE3Control
+        from rotorpy.environments import Environment
+        from rotorpy.trajectories.circular_traj import ThreeDCircularTraj
+        from rotorpy.vehicles.crazyflie_params import quad_params
+        from rotorpy.vehicles.multirotor import Multirotor
+    except Exception as exc:  # not installed (optional benchmark extra)
+        return {"available": False, "why": f"{type(exc).__name__}: {exc}"}
+    t_final = 1.0 if quick else 2.0
+
+    def run_rp() -> None:
+        env = Environment(vehicle=Multirotor(quad_params), controller=SE3Control(quad_params),
+                          trajectory=ThreeDCircularTraj(radius=np.array([1, 1, 0]), freq=np.array([0.2, 0.2, 0])),
+                          sim_rate=1000)
+        env.run(t_final=t_final, use_mocap=False, terminate=False, plot=False, animate_bool=False, verbose=False)
+
+    run_rp()
+    t_rp = timed(run_rp, 3)
+    s = circle_nststsm(t_final=20.0)
+    ff.simulate(s)
+    t_ff = timed(lambda: ff.simulate(s), 5)
+    rp_rate = t_final * 1000 / t_rp["median_s"]
+    ff_rate = s.sim.n_steps / t_ff["median_s"]
+    return {"available": True, "what": "RotorPy Environment (Crazyflie, SE3 controller, circle) at 1 kHz vs "
+                                       "formflight experiment 1 at 1 kHz, one vehicle, full recording",
+            "rotorpy_steps_per_s": rp_rate, "formflight_steps_per_s": ff_rate, "ratio": ff_rate / rp_rate,
+            "note": "different models: RotorPy integrates a rotor-level quaternion rigid body with aerodynamics "
+                    "(scipy solve_ivp) and an SE(3) controller; formflight the paper's Euler-angle model with "
+                    "observers and sliding-mode laws. The ratio compares simulators, not identical physics."}
+
+
+def _cli(args: list[str], env: dict) -> float:
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "formflight.cli", *args], env=env, check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - t
+
+
+def bench_cold_start() -> dict:
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        cold = _cli(["run", "paper-formation", "--out", f"{out}/a", "--no-figures"], env)
+        warm = _cli(["run", "paper-formation", "--out", f"{out}/b", "--no-figures"], env)
+        warm_fig = _cli(["run", "paper-formation", "--out", f"{out}/c"], env)
+    return {"what": "formflight run paper-formation (dt = 5e-4, 50 s) in a new process; fresh numba cache "
+                    "for the first call", "cold_no_figures_s": cold, "warm_no_figures_s": warm,
+            "warm_with_figures_s": warm_fig}
+
+
+def bench_memory() -> dict:
+    code = ("import sys; sys.path.insert(0, %r); import run as b, formflight as ff, resource; "
+            "r = ff.simulate_batch(b.monte_carlo(1000)); "
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)") % str(HERE)
+    outp = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    rss_mb = int(outp.strip().splitlines()[-1]) / 1024
+    return {"what": "peak resident memory of a process running the 1000-run batch (end-point recording)",
+            "peak_rss_mb": rss_mb}
+
+
+def bench_profile() -> dict:
+    """Where a step goes: RK4 every step vs controller every 10 steps vs Euler, and libm call costs."""
+    import numba
+
+    out = {}
+    for label, ov in (("rk4", {}), ("rk4_control_every_10", {"control_every": 10}), ("euler", {"integrator": "euler"})):
+        s = circle_nststsm().with_sim(record_every=20000, **ov)
+        ff.simulate(s)
+        t = timed(lambda s=s: ff.simulate(s), 5)
+        out[label + "_ns_per_step"] = t["median_s"] / s.sim.n_steps * 1e9
+
+    @numba.njit
+    def powloop(n):
+        acc = 0.0
+        for k in range(n):
+            acc += (0.3 + k * 1e-9) ** 0.7142857
+        return acc
+
+    @numba.njit
+    def sincosloop(n):
+        acc = 0.0
+        for k in range(n):
+            x = 0.3 + k * 1e-9
+            acc += math.sin(x) + math.cos(x)
+        return acc
+
+    n = 5_000_000
+    for name, fn in (("pow", powloop), ("sincos", sincosloop)):
+        fn(10)
+        t = time.perf_counter()
+        fn(n)
+        out[f"{name}_ns"] = (time.perf_counter() - t) / n * 1e9
+    update = (out["rk4_ns_per_step"] - out["rk4_control_every_10_ns_per_step"]) / 0.9
+    stage = (out["rk4_ns_per_step"] - out["euler_ns_per_step"]) / 3
+    # transcendental calls per vehicle-step of the NSTSTSM loop, counted from the kernel
+    calls = {"pow": 4 * 12 + 6, "sincos": 4 * 3 + 3 * 2 + 1, "sqrt": 6, "asin/atan": 2}
+    libm = calls["pow"] * out["pow_ns"] + calls["sincos"] * out["sincos_ns"]
+    out.update({"controller_update_ns": update, "derivative_stage_ns": stage, "libm_calls_per_step": calls,
+                "libm_ns_per_step": libm})
+    return out
+
+
+def write(results: dict, out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
+    m = results["machine"]
+    f = results["formation"]
+    L = [f"# formflight benchmarks\n",
+         f"Measured by `make bench` on {results['date']}: {m['cpu']}, {m['cores']} cores, Python {m['python']}, "
+         f"numba {m['versions']['numba']} ({m['threading_layer']} threading, {m['numba_threads']} threads), "
+         f"numpy {m['versions']['numpy']}, scipy {m['versions']['scipy']}, RotorPy {m['versions']['rotorpy']}. "
+         f"All figures below come from this one run; times are medians (min-max in brackets).\n",
+         "| target | measured | target | met |", "|---|---|---|---|"]
+    for row in results["targets"]:
+        L.append(f"| {row['what']} | {row['measured']} | {row['target']} | {'yes' if row['met'] else '**no**'} |")
+    L.append(f"\n## 1. One formation run\n\n{f['what']}: {f['median_s']:.3f} s [{f['min_s']:.3f}-{f['max_s']:.3f}], "
+             f"{f['vehicle_steps_per_s']:,.0f} vehicle-steps/s.\n")
+    b = results["batch"]
+    L.append(f"## 2. Batches\n\n{b['what']}.\n\n| runs | time (s) | vehicle-steps/s | diverged | median conv. (s) | "
+             "median steady max (m) |\n|---|---|---|---|---|---|")
+    for r in b["rows"]:
+        L.append(f"| {r['runs']} | {r['median_s']:.3f} [{r['min_s']:.3f}-{r['max_s']:.3f}] | "
+                 f"{r['vehicle_steps_per_s']:,.0f} | {r['diverged']} | {r['convergence_time_median_s']:.3f} | "
+                 f"{r['steady_max_median_m']:.2e} |")
+    r = results["reference"]
+    L.append(f"\n## 3. Against the straightforward implementation\n\n{r['what']}. formflight "
+             f"{r['formflight_median_s'] * 1e3:.2f} ms, reference {r['reference_s']:.2f} s for {r['steps']} steps: "
+             f"**{r['speedup']:,.0f}x**. Largest position difference over the run: "
+             f"{r['max_position_difference_m']:.2e} m (different integrators of the same discontinuous loop; "
+             "the reference is in `benchmarks/reference_loop.py` and shares no code with the kernel).\n")
+    rp = results["rotorpy"]
+    if rp.get("available"):
+        L.append(f"## 4. Against RotorPy\n\n{rp['what']}: RotorPy {rp['rotorpy_steps_per_s']:,.0f} steps/s, formflight "
+                 f"{rp['formflight_steps_per_s']:,.0f} steps/s, ratio **{rp['ratio']:,.0f}x** per vehicle-step. "
+                 f"{rp['note']}\n")
+    else:
+        L.append(f"## 4. Against RotorPy\n\nNot measured: {rp['why']} (`pip install -e '.[bench]'`).\n")
+    c = results["cold_start"]
+    L.append(f"## 5. Start-up\n\n{c['what']}: first call {c['cold_no_figures_s']:.1f} s (compilation included), "
+             f"second call {c['warm_no_figures_s']:.1f} s; with the 10 figures (PNG + SVG) "
+             f"{c['warm_with_figures_s']:.1f} s. The compiled kernel is cached by numba beside the package, or "
+             "where `NUMBA_CACHE_DIR` / `FORMFLIGHT_CACHE_DIR` points for a read-only install.\n")
+    mem = results["memory"]
+    L.append(f"## 6. Memory\n\n{mem['what']}: {mem['peak_rss_mb']:.0f} MB.\n")
+    p = results["profile"]
+    L.append("## Profile of one vehicle-step\n")
+    L.append(f"- NSTSTSM circle, RK4, dt = 1e-3: {p['rk4_ns_per_step']:.0f} ns per vehicle-step; with the controller "
+             f"every 10 steps {p['rk4_control_every_10_ns_per_step']:.0f} ns; Euler {p['euler_ns_per_step']:.0f} ns.")
+    L.append(f"- So one controller update (position law, (4), attitude law, time cache) costs about "
+             f"{p['controller_update_ns']:.0f} ns and one derivative evaluation (plant, six observer channels, "
+             f"integrator rates, filters) about {p['derivative_stage_ns']:.0f} ns; RK4 needs four of them.")
+    cl = p["libm_calls_per_step"]
+    L.append(f"- Transcendental calls per vehicle-step: {cl['pow']} pow, {cl['sincos']} sin/cos pairs, {cl['sqrt']} "
+             f"sqrt, {cl['asin/atan']} asin/atan. At the measured {p['pow_ns']:.1f} ns per pow and "
+             f"{p['sincos_ns']:.1f} ns per sin+cos they take {p['libm_ns_per_step']:.0f} ns of the step: the rest "
+             "is about 1,300 floating-point operations of model arithmetic (the count of speed-notes.md, which "
+             "this kernel follows) and the memory traffic of the 51-float state per stage.")
+    L.append("- Distance to this CPU's limit: a scalar kernel that only did its pow and sin/cos calls would run "
+             f"at {1e9 / p['libm_ns_per_step']:,.0f} vehicle-steps/s per core; speed-notes.md puts the SIMD "
+             "ceiling of the model arithmetic at about 14.6M vehicle-steps/s on two cores, reachable only with "
+             "inlined polynomial math vectorised across vehicles, which this kernel does not do.\n")
+    (out / "RESULTS.md").write_text("\n".join(L) + "\n")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", default=str(HERE))
+    ap.add_argument("--quick", action="store_true", help="fewer repeats and sizes (not for the committed results)")
+    a = ap.parse_args()
+    res = {"date": time.strftime("%Y-%m-%d"), "machine": machine()}
+    steps = [("formation", lambda: bench_formation(a.quick)), ("batch", lambda: bench_batch(a.quick)),
+             ("reference", lambda: bench_reference(a.quick)), ("rotorpy", lambda: bench_rotorpy(a.quick)),
+             ("cold_start", bench_cold_start), ("memory", bench_memory), ("profile", bench_profile)]
+    for name, fn in steps:
+        print(f"benchmark: {name} ...", file=sys.stderr, flush=True)
+        res[name] = fn()
+    b1000 = [r for r in res["batch"]["rows"] if r["runs"] == 1000]
+    tg = []
+    tg.append({"what": "formation run, vehicle-steps/s", "measured": f"{res['formation']['vehicle_steps_per_s']:,.0f}",
+               "target": f">= {TARGETS['formation_vehicle_steps_per_s']:,}",
+               "met": res["formation"]["vehicle_steps_per_s"] >= TARGETS["formation_vehicle_steps_per_s"]})
+    if b1000:
+        tg.append({"what": "1000-run batch, vehicle-steps/s (both cores)", "measured": f"{b1000[0]['vehicle_steps_per_s']:,.0f}",
+                   "target": f">= {TARGETS['batch1000_vehicle_steps_per_s']:,}",
+                   "met": b1000[0]["vehicle_steps_per_s"] >= TARGETS["batch1000_vehicle_steps_per_s"]})
+    tg.append({"what": "speed-up over plain Python + solve_ivp", "measured": f"{res['reference']['speedup']:,.0f}x",
+               "target": f">= {TARGETS['speedup_vs_reference']}x",
+               "met": res["reference"]["speedup"] >= TARGETS["speedup_vs_reference"]})
+    tg.append({"what": "cold start (first `formflight run paper-formation`, no figures)",
+               "measured": f"{res['cold_start']['cold_no_figures_s']:.1f} s", "target": "<= 10 s",
+               "met": res["cold_start"]["cold_no_figures_s"] <= TARGETS["cold_start_s"]})
+    tg.append({"what": "second call (no figures)", "measured": f"{res['cold_start']['warm_no_figures_s']:.1f} s",
+               "target": "<= 2 s", "met": res["cold_start"]["warm_no_figures_s"] <= TARGETS["warm_start_s"]})
+    tg.append({"what": "1000-run batch peak memory", "measured": f"{res['memory']['peak_rss_mb']:.0f} MB",
+               "target": "<= 2048 MB", "met": res["memory"]["peak_rss_mb"] <= TARGETS["batch1000_peak_rss_mb"]})
+    res["targets"] = tg
+    write(res, Path(a.out))
+    print((Path(a.out) / "RESULTS.md").read_text())
+
+
+if __name__ == "__main__":
+    main()
