@@ -151,7 +151,7 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     """
     import numba
 
-    from .kernel import run_batch
+    from .kernel import run_batch, scratch
 
     packed = pack(scenarios)
     s0 = scenarios[0]
@@ -169,6 +169,8 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     method = 0 if sim.integrator is Integrator.RK4 else 1
     if chunk_steps is None:
         chunk_steps = max(1, n // 50) if progress is not None else n
+    work = scratch(nb, nv)
+    active = np.where(packed.ci[:, L.I_LEADER] >= 0, L.NS, L.POSE).astype(np.int64)
     saved_threads = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
@@ -178,7 +180,7 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
             k1 = min(n, k0 + chunk_steps)
             run_batch(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist, packed.dsamp,
                       sim.dt, k0, k1, n, sim.control_every, sim.record_every, method, sim.divergence_bound,
-                      rec_state, rec_aux, status, summ, sim.summary_band, sim.steady_start)
+                      rec_state, rec_aux, status, summ, sim.summary_band, sim.steady_start, *work, active)
             if progress is not None:
                 progress(k1 / n)
             if k1 >= n or np.all(status[:, 0] != L.S_OK):

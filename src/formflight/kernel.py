@@ -410,24 +410,17 @@ def update_all(X, mp, ci, g, dc, rc, held, aux, wk):
 
 @jit
 def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
-            bound, rec_state, rec_aux, status, summ, band, t_steady):
+            bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, active):
     """Advance one run from global step k0 to k1 (records at multiples of rec_every, k1 included if final).
 
     Each inlined piece (time cache, controller update, derivative) has a single call site,
     inside a loop over RK4 stages, which keeps the compiled code (and compile time) small.
+    The scratch arrays (``wk`` ... ``rc``) come from the caller: slices of arrays handed in
+    by the threaded driver carry no reference counts, arrays allocated here would.
+    ``active[i]`` is the number of states vehicle i integrates (followers carry the
+    formation states, leaders do not).
     """
     nv = X.shape[0]
-    ns = X.shape[1]
-    wk = np.empty(NWK)
-    aux = np.zeros((nv, L.NA))
-    held_scratch = np.empty_like(held)
-    kk = np.empty((4, nv, ns))
-    xs = np.empty_like(X)
-    dc = np.zeros((3, nv, 6))
-    rc = np.zeros((3, nv, 12))
-    active = np.empty(nv, dtype=np.int64)  # followers carry the formation states, leaders do not
-    for i in range(nv):
-        active[i] = ns if ci[i, L.I_LEADER] >= 0 else L.POSE
     n_stage = 4 if method == 0 else 1
     n_times = 3 if method == 0 else 1
     for k in range(k0, k1 + 1):
@@ -485,9 +478,15 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
             return
 
 
+def scratch(nb, nv):
+    """Per-run scratch arrays for :func:`run_batch` (allocated once per batch, outside the kernel)."""
+    return (np.empty((nb, NWK)), np.zeros((nb, nv, L.NA)), np.empty((nb, nv, L.NH)), np.zeros((nb, 4, nv, L.NS)),
+            np.zeros((nb, nv, L.NS)), np.zeros((nb, 3, nv, 6)), np.zeros((nb, 3, nv, 12)))
+
+
 @jit_parallel
 def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
-              bound, rec_state, rec_aux, status, summ, band, t_steady):
+              bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, active):
     """Advance every run of the batch (threads over runs); runs that diverged are left as they are.
 
     Also used for a single run: inside the parallel loop numba hands run_one its array
@@ -498,5 +497,5 @@ def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl
         if status[b, 0] == L.S_OK:
             run_one(X[b], held[b], pp[b], mp[b], ci, g[b], ref[b], dist[b], dsamp, dt, k0, k1, nsteps,
                     ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b], summ[b], band,
-                    t_steady)
+                    t_steady, wk[b], aux[b], held_scratch[b], kk[b], xs[b], dc[b], rc[b], active)
 
