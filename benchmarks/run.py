@@ -11,7 +11,6 @@ import json
 import math
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -116,7 +115,7 @@ def bench_batch(quick: bool) -> dict:
         runs = monte_carlo(n)
         res = None
 
-        def go() -> None:
+        def go(runs: list = runs) -> None:
             nonlocal res
             res = ff.simulate_batch(runs)
 
@@ -201,9 +200,9 @@ def bench_cold_start() -> dict:
 
 
 def bench_memory() -> dict:
-    code = ("import sys; sys.path.insert(0, %r); import run as b, formflight as ff, resource; "
+    code = (f"import sys; sys.path.insert(0, {str(HERE)!r}); import run as b, formflight as ff, resource; "
             "r = ff.simulate_batch(b.monte_carlo(1000)); "
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)") % str(HERE)
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
     outp = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     rss_mb = int(outp.strip().splitlines()[-1]) / 1024
     return {"what": "peak resident memory of a process running the 1000-run batch (end-point recording)",
@@ -257,7 +256,7 @@ def write(results: dict, out: Path) -> None:
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     m = results["machine"]
     f = results["formation"]
-    L = [f"# formflight benchmarks\n",
+    L = ["# formflight benchmarks\n",
          f"Measured by `make bench` on {results['date']}: {m['cpu']}, {m['cores']} cores, Python {m['python']}, "
          f"numba {m['versions']['numba']} ({m['threading_layer']} threading, {m['numba_threads']} threads), "
          f"numpy {m['versions']['numpy']}, scipy {m['versions']['scipy']}, RotorPy {m['versions']['rotorpy']}. "
