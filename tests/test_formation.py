@@ -76,3 +76,15 @@ def test_paper_triangle_geometry():
     """Leader at the origin (psi = 0), desired (1, 1) and (-1, 1) put followers at (-1, -1) and (1, -1)."""
     assert relative_position(0, 0, 0, -1, -1) == (1.0, 1.0)
     assert relative_position(0, 0, 0, 1, -1) == (-1.0, 1.0)
+
+
+def test_measured_formation_error_matches_eq7(e2_result):
+    """The vectorised offset of the analysis equals (7) evaluated sample by sample (1e-12)."""
+    from formflight.evaluation import measured_formation_error
+
+    got = measured_formation_error(e2_result, "follower1")
+    pl, al = e2_result.signal("position", "leader"), e2_result.signal("attitude", "leader")
+    pf = e2_result.signal("position", "follower1")
+    for k in (0, 1000, 20000, len(e2_result.time) - 1):
+        lx, ly = relative_position(pl[k, 0], pl[k, 1], al[k, 2], pf[k, 0], pf[k, 1])
+        np.testing.assert_allclose(got[k], [lx - 1.0, ly - 1.0], atol=1e-12)

@@ -8,7 +8,6 @@ from typing import Any
 import numpy as np
 
 from . import metrics as M
-from .formation import relative_position
 from .result import SimResult
 
 AXES = ("x", "y", "z")
@@ -42,12 +41,12 @@ def measured_formation_error(res: SimResult, vehicle: str) -> np.ndarray | None:
     if f is None:
         return None
     pl = res.signal("position", f["leader"])
-    al = res.signal("attitude", f["leader"])
+    psi = res.signal("attitude", f["leader"])[:, 2]
     pf = res.signal("position", vehicle)
-    out = np.empty((len(res.time), 2))
-    for k in range(len(res.time)):
-        out[k] = relative_position(pl[k, 0], pl[k, 1], al[k, 2], pf[k, 0], pf[k, 1])
-    return out - np.array([f["lam_x"], f["lam_y"]])
+    dx, dy = pl[:, 0] - pf[:, 0], pl[:, 1] - pf[:, 1]
+    c, s = np.cos(psi), np.sin(psi)
+    lam = np.column_stack([dx * c + dy * s, -dx * s + dy * c])  # eq (7), as relative_position()
+    return lam - np.array([f["lam_x"], f["lam_y"]])
 
 
 def _tracking(t: np.ndarray, e: np.ndarray, names: tuple[str, ...], band: float, rel: float,

@@ -193,7 +193,7 @@ class SimResult:
         table = table.replace_schema_metadata({"formflight": json.dumps(self._meta())})
         p = Path(path)
         with atomic_path(p) as tmp:
-            pq.write_table(table, tmp)
+            pq.write_table(table, tmp, compression="zstd", compression_level=1, use_dictionary=False)
         return p
 
     def to_mat(self, path: str | os.PathLike) -> Path:
