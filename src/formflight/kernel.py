@@ -298,7 +298,12 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
         else:
             e1 = x[5] - r[9]
             e2 = x[11] - r[10]
-        s = sliding_variable(kind, e1, e2, gi[L.G_SURF + j], pq, gi[L.G_A], gi[L.G_G1])
+        if kind == L.K_NSTSTSM and gi[L.G_BS + j] == 0.0 and (e1 * e2 >= 0.0):
+            # s = e1 + sig^(p1/q1)(e2)/beta: with e1, e2 of one sign, sign(s) = sign(e1 + e2) exactly,
+            # and z' = -k2 sign(s) needs nothing more (no power to evaluate)
+            s = e1 + e2
+        else:
+            s = sliding_variable(kind, e1, e2, gi[L.G_SURF + j], pq, gi[L.G_A], gi[L.G_G1])
         dx[L.ZI + j] = integrator_rate(kind, s, gi[L.G_K2 + j], gi[L.G_BS + j])
     # attitude command filter
     wn = gi[L.G_FWN]
@@ -423,12 +428,13 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
     nv = X.shape[0]
     n_stage = 4 if method == 0 else 1
     n_times = 3 if method == 0 else 1
+    have_now = False  # RK4: the previous step's t + dt entry serves as this step's t
     for k in range(k0, k1 + 1):
         if k == k1 and k1 != nsteps:
             break
         t = k * dt
         hidx = 2 * k
-        for c in range(n_times):  # t, t + dt/2, t + dt
+        for c in range(1 if have_now else 0, n_times):  # t, t + dt/2, t + dt
             fill_time_cache(t + 0.5 * dt * c, hidx + c, ci, g, ref, dist, dsamp, dc[c], rc[c])
         control = k % ctrl_every == 0
         record = k % rec_every == 0
@@ -469,6 +475,9 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
             for i in range(nv):
                 for j in range(active[i]):
                     X[i, j] += dt / 6.0 * (kk[0, i, j] + 2.0 * kk[1, i, j] + 2.0 * kk[2, i, j] + kk[3, i, j])
+            dc[0, :, :] = dc[2]
+            rc[0, :, :] = rc[2]
+            have_now = True
         else:
             for i in range(nv):
                 for j in range(active[i]):
