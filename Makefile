@@ -10,6 +10,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev]'
+	$(VENV)/bin/formflight warmup
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -28,7 +29,7 @@ reproduce: install
 	$(VENV)/bin/formflight reproduce --out docs/reproduction --figure-format png
 
 bench: install
-	$(PY) -m pip install -q -e '.[bench]' || true
+	$(PY) -m pip install -q -e '.[bench]' || echo 'RotorPy not installed: its comparison is skipped'
 	$(PY) benchmarks/run.py --out benchmarks
 
 clean:

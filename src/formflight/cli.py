@@ -171,5 +171,17 @@ def reproduce(out: Path, sensitivity: bool, figure_formats) -> None:
         sys.exit(1)
 
 
+@main.command()
+@_guard
+def warmup() -> None:
+    """Compile the simulation kernel into numba's cache now (about 15 s once; later runs start in about 1 s)."""
+    from . import engine, scenario_file
+
+    t0 = time.perf_counter()
+    sf = scenario_file.load("paper-formation", {"sim.t_final": 0.01, "sim.dt": 1e-3})
+    engine.simulate(sf.scenario)
+    click.echo(f"kernel ready in {time.perf_counter() - t0:.1f} s")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()
