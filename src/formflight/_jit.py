@@ -19,7 +19,7 @@ FASTMATH = {"contract", "arcp", "nsz", "afn"}  # measured harmless to 1e-11 (spe
 #: error_model="numpy": a division by zero gives inf/nan (which the divergence scan catches)
 #: instead of a Python exception; without it every division carries a zero test (measured:
 #: 2.4 -> 1.5 us per vehicle-step).
-OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy"}
+OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy", "fastmath": {"contract"}}
 jit = numba.njit(**OPTIONS)
 
 

@@ -98,43 +98,21 @@ def xy_projection(series: Series, title: str, out: Path, name: str, written: lis
 
 def channels(series: Series, signal: str, ref_signal: str | None, comps: list[tuple[int, str, str]], title: str,
              out: Path, name: str, written: list[Path], zoom: tuple[float, float] | None = None):
-    """One row per component: the signal (and its reference), plus a zoomed column over ``zoom``."""
-    plt = _plt()
-    ncol = 2 if zoom else 1
-    fig, axes = plt.subplots(len(comps), ncol, figsize=(7 if zoom else 5.5, 2.0 * len(comps)), squeeze=False)
-    for row, (j, cname, unit) in enumerate(comps):
-        for col in range(ncol):
-            ax = axes[row, col]
-            for k, (lab, res, v) in enumerate(series):
-                t = res.time
-                y = res.signal(signal, v)[:, j]
-                m = np.ones_like(t, bool) if col == 0 else (t >= zoom[0]) & (t <= zoom[1])
-                tt, yy = (_thin(t[m], y[m]) if col == 0 else (t[m], y[m]))
-                ax.plot(tt, yy, color=color(lab, k), lw=1.0, label=_label(lab))
-                if ref_signal is not None:
-                    r = res.signal(ref_signal, v)[:, j]
-                    tr, rr = (_thin(t[m], r[m]) if col == 0 else (t[m], r[m]))
-                    ax.plot(tr, rr, "--", color="k" if len(series) > 1 and k == 0 else color(lab, k), lw=0.8,
-                            label="reference" if k == 0 else None, alpha=0.8)
-            ax.set_ylabel(f"{cname} ({unit})")
-            if row == len(comps) - 1:
-                ax.set_xlabel("t (s)")
-            if col == 1:
-                ax.set_title(f"zoom {zoom[0]:g}-{zoom[1]:g} s", fontsize=8)
-            if row == 0 and col == 0:
-                ax.legend(fontsize=7, ncol=min(5, len(series) + 1))
-    fig.suptitle(title)
-    fig.tight_layout()
-    save(fig, out, name, written)
+    """One row per component of a recorded signal (and its reference, dashed), plus a zoomed column."""
+    arrays = [res.signal(signal, v) for _, res, v in series]
+    refs = None if ref_signal is None else [res.signal(ref_signal, v) for _, res, v in series]
+    derived_channels(series, arrays, comps, title, out, name, written, zoom=zoom, references=refs)
 
 
 def derived_channels(series: Series, arrays: list[np.ndarray], comps: list[tuple[int, str, str]], title: str,
                      out: Path, name: str, written: list[Path], zoom: tuple[float, float] | None = None,
-                     symlog: dict[int, float] | None = None):
-    """Like :func:`channels` for precomputed arrays (one per series entry).
+                     symlog: dict[int, float] | None = None, references: list[np.ndarray] | None = None):
+    """One row per component of precomputed arrays (one per series entry), plus a zoomed column over ``zoom``.
 
+    ``references`` are drawn dashed (black when several series share one reference).
     ``symlog`` maps row indices to the linear threshold of a symmetric-log axis, so a
-    torque of a few N m stays visible beside one of thousands.
+    torque of a few N m stays visible beside one of thousands. The full-run column is
+    thinned to :data:`MAX_POINTS`; the zoom column keeps every sample.
     """
     plt = _plt()
     ncol = 2 if zoom else 1
@@ -145,8 +123,12 @@ def derived_channels(series: Series, arrays: list[np.ndarray], comps: list[tuple
             for k, ((lab, res, _v), arr) in enumerate(zip(series, arrays)):
                 t = res.time
                 m = np.ones_like(t, bool) if col == 0 else (t >= zoom[0]) & (t <= zoom[1])
-                tt, yy = (_thin(t[m], arr[m, j]) if col == 0 else (t[m], arr[m, j]))
-                ax.plot(tt, yy, color=color(lab, k), lw=1.0, label=_label(lab))
+                pick = _thin if col == 0 else (lambda a, b: (a, b))
+                ax.plot(*pick(t[m], arr[m, j]), color=color(lab, k), lw=1.0, label=_label(lab))
+                if references is not None:
+                    ref_color = "k" if len(series) > 1 and k == 0 else color(lab, k)
+                    ax.plot(*pick(t[m], references[k][m, j]), "--", color=ref_color, lw=0.8,
+                            label="reference" if k == 0 else None, alpha=0.8)
             if symlog is not None and row in symlog:
                 ax.set_yscale("symlog", linthresh=symlog[row])
             ax.set_ylabel(f"{cname} ({unit})")
@@ -155,7 +137,7 @@ def derived_channels(series: Series, arrays: list[np.ndarray], comps: list[tuple
             if col == 1:
                 ax.set_title(f"zoom {zoom[0]:g}-{zoom[1]:g} s", fontsize=8)
             if row == 0 and col == 0:
-                ax.legend(fontsize=7, ncol=min(5, len(series)), loc="upper right")
+                ax.legend(fontsize=7, ncol=min(5, len(series) + 1), loc="upper right")
     fig.suptitle(title)
     fig.tight_layout()
     save(fig, out, name, written)
