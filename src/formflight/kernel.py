@@ -343,9 +343,7 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
             y1 = x[L.UMF + 2 * a + 1]
             dx[L.UMF + 2 * a] = y1
             dx[L.UMF + 2 * a + 1] = mwn * mwn * (held[i, L.H_UM + a] - y0) - 2.0 * mz * mwn * y1
-    else:
-        for k in range(L.POSE, L.NS):
-            dx[k] = 0.0
+    # a leader's formation states (POSE onwards) are not integrated (see ``active`` in run_one)
 
 
 @jit_inline
@@ -374,12 +372,12 @@ def summarise(t, X, aux, summ, band, t_steady):
 
 
 @jit_inline
-def state_ok(X, bound):
-    """True when every state is finite and within the bound (a branch-free scan the compiler vectorises)."""
+def state_ok(X, bound, active):
+    """True when every integrated state is finite and within the bound (a branch-free scan)."""
     nan_probe = 0.0
     peak = 0.0
     for i in range(X.shape[0]):
-        for j in range(X.shape[1]):
+        for j in range(active[i]):
             v = X[i, j]
             nan_probe += v * 0.0  # NaN if any state is inf or NaN
             peak = max(peak, abs(v))
@@ -482,7 +480,7 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
             for i in range(nv):
                 for j in range(active[i]):
                     X[i, j] += dt * kk[0, i, j]
-        if not state_ok(X, bound):
+        if not state_ok(X, bound, active):
             locate_divergence(X, bound, k + 1, status)
             return
 
