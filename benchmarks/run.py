@@ -301,15 +301,19 @@ def write(results: dict, out: Path) -> None:
              f"{p['controller_update_ns']:.0f} ns and one derivative evaluation (plant, six observer channels, "
              f"integrator rates, filters) about {p['derivative_stage_ns']:.0f} ns; RK4 needs four of them.")
     cl = p["libm_calls_per_step"]
-    L.append(f"- Transcendental calls per vehicle-step: {cl['pow']} pow, {cl['sincos']} sin/cos pairs, {cl['sqrt']} "
-             f"sqrt, {cl['asin/atan']} asin/atan. At the measured {p['pow_ns']:.1f} ns per pow and "
-             f"{p['sincos_ns']:.1f} ns per sin+cos they take {p['libm_ns_per_step']:.0f} ns of the step: the rest "
-             "is about 1,300 floating-point operations of model arithmetic (the count of speed-notes.md, which "
-             "this kernel follows) and the memory traffic of the 51-float state per stage.")
+    L.append(f"- Transcendental calls per vehicle-step, at most: {cl['pow']} pow (the integrator rates skip theirs "
+             f"when e1 and e2 share a sign), {cl['sincos']} sin/cos pairs, {cl['sqrt']} sqrt, {cl['asin/atan']} "
+             f"asin/atan. At the measured {p['pow_ns']:.1f} ns per pow and {p['sincos_ns']:.1f} ns per sin+cos "
+             f"they take up to {p['libm_ns_per_step']:.0f} ns of the step.")
+    L.append("- Floating-point operations per vehicle-step, counted by hand from the kernel: about 200 per "
+             "derivative evaluation (plant 30, six observer channels 100, integrator rates 40, filters 15, "
+             "thrust direction 15) times four, about 170 for the controller update and about 470 for the RK4 "
+             "combinations of the 36 integrated states: about 1,450, plus 20-60 divisions.")
     L.append("- Distance to this CPU's limit: a scalar kernel that only did its pow and sin/cos calls would run "
-             f"at {1e9 / p['libm_ns_per_step']:,.0f} vehicle-steps/s per core; speed-notes.md puts the SIMD "
-             "ceiling of the model arithmetic at about 14.6M vehicle-steps/s on two cores, reachable only with "
-             "inlined polynomial math vectorised across vehicles, which this kernel does not do.\n")
+             f"at {1e9 / p['libm_ns_per_step']:,.0f} vehicle-steps/s per core, so the libm calls alone are most of "
+             "the scalar step. About 1,450 flops at two cores' SIMD peak would allow roughly ten times the "
+             "measured rate (speed-notes.md: about 14.6M vehicle-steps/s on two cores); reaching it needs "
+             "polynomial pow/sincos inlined and vectorised across runs, which this kernel does not do.\n")
     (out / "RESULTS.md").write_text("\n".join(L) + "\n")
 
 
