@@ -67,6 +67,10 @@ class ControllerKind(enum.StrEnum):
 
 # --------------------------------------------------------------------------- laws
 
+#: Below this magnitude a power is taken directly rather than derived from a shared one
+#: (whose square or higher power could underflow).
+TINY = 1e-100
+
 
 @jit
 def sliding_variable(kind, e1, e2, c, pq, a, g1):
@@ -100,8 +104,10 @@ def law_term(kind, e1, e2, z, c, k1, k2, k3, pq, a, g1, r, eps, be, bs):
         sg = pw if e2 >= 0.0 else -pw  # sig^(p/q)(e2)
         if be > 0.0 and ae < be:
             lin = e2 * be ** (1.0 - pq)  # the band's straight line
-        else:
-            lin = e2 * ae / pw if ae > 0.0 else 0.0  # sig^(2 - p/q)(e2)
+        elif ae > TINY:
+            lin = e2 * ae / pw  # sig^(2 - p/q)(e2)
+        else:  # |e2|^(p/q) would underflow: take the power directly
+            lin = sig(e2, 2.0 - pq)
         if kind == L.K_NSTSTSM:
             s = e1 + sg / c
             w = -c / pq * lin - k1 * st_term(s, k3, bs) + z

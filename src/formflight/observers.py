@@ -63,10 +63,10 @@ def observer_rates(x2_hat, x2, f_plus_bu, d_hat, kd1, kd2, gd):
         ``(x2_hat', d_hat')``.
     """
     e = x2_hat - x2
-    if e == 0.0:
-        return (f_plus_bu + d_hat, 0.0)
-    # one power serves both: |e|^(2 gd - 1) = (|e|^gd)^2 / |e|  (equal to 1 ulp)
     ae = abs(e)
+    if ae < 1e-100:  # also e = 0; (|e|^gd)^2 could underflow: the direct form
+        return (f_plus_bu + d_hat - kd1 * phi1(e, gd), -kd2 * phi2(e, gd))
+    # one power serves both: |e|^(2 gd - 1) = (|e|^gd)^2 / |e|  (to a few ulp)
     a = ae**gd
     sg = a if e > 0.0 else -a
     p1 = sg + e

@@ -1,0 +1,88 @@
+"""The compiled laws against the equations written out directly (one implementation, checked)."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import formflight as ff
+from formflight import layout as L
+from formflight.controllers import integrator_rate, law_term
+from formflight.dynamics import plant_rhs
+from formflight.engine import pack
+from formflight.kernel import fill_time_cache, vehicle_derivative
+from formflight.observers import observer_rates, phi1, phi2
+
+from .conftest import circle_scenario
+
+err = st.floats(-2.0, 2.0)
+
+
+def sig(x, a):
+    return math.copysign(abs(x) ** a, x) if x != 0 else 0.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(e1=err, e2=err, z=err)
+def test_nststsm_law_is_eq34(e1, e2, z):
+    """law_term (one shared power) equals (33)-(34) written with two powers, to 1e-12 relative."""
+    beta, k1, k3, pq = 5.0, 8.0, 2.0, 7 / 5
+    w, s = law_term(L.K_NSTSTSM, e1, e2, z, beta, k1, 1.0, k3, pq, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    s_ref = e1 + sig(e2, pq) / beta
+    w_ref = -beta / pq * sig(e2, 2 - pq) - k1 * math.sqrt(s_ref**2 + k3 * abs(s_ref)) * np.sign(s_ref) + z
+    assert abs(s - s_ref) <= 1e-12 * (1 + abs(s_ref))
+    assert abs(w - w_ref) <= 1e-12 * (1 + abs(w_ref))
+
+
+@settings(max_examples=200, deadline=None)
+@given(e1=err, e2=err)
+def test_fntsm_law_is_the_reaching_law(e1, e2):
+    """FNTSM: with w in e2' = w, s' = -H (ka s + kb sig^r(s)), H = b (p/q)|e2|^(p/q-1) (checked by differentiating s)."""
+    b, ka, kb, a, g1, r, pq = 0.2, 8.0, 11.3, 0.25, 1.5, 0.5, 7 / 5
+    if abs(e2) < 1e-6:
+        return
+    w, s = law_term(L.K_FNTSM, e1, e2, 0.0, b, ka, kb, 0.0, pq, a, g1, r, 0.0, 0.0, 0.0)
+    sdot = e2 + a * g1 * abs(e1) ** (g1 - 1) * e2 + b * pq * abs(e2) ** (pq - 1) * w
+    h = b * pq * abs(e2) ** (pq - 1)
+    want = -h * (ka * s + kb * sig(s, r))
+    assert abs(sdot - want) <= 1e-9 * (1 + abs(want))
+
+
+@settings(max_examples=200, deadline=None)
+@given(e1=err, e2=err)
+def test_integrator_shortcut_keeps_the_sign(e1, e2):
+    """The kernel's sign shortcut: with e1 e2 >= 0, sign(e1 + e2) = sign(e1 + sig^(7/5)(e2)/beta)."""
+    if e1 * e2 >= 0:
+        s_full = e1 + sig(e2, 7 / 5) / 5.0
+        assert integrator_rate(L.K_NSTSTSM, e1 + e2, 1.0, 0.0) == integrator_rate(L.K_NSTSTSM, s_full, 1.0, 0.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(e=st.floats(-3.0, 3.0), d=err)
+def test_observer_rates_are_eq21(e, d):
+    """observer_rates (one shared power) equals (21) with phi1, phi2 written out, to 1e-12 relative."""
+    gd, kd1, kd2 = 5 / 7, 4.0, 200.0
+    a, b = observer_rates(e, 0.0, 1.5, d, kd1, kd2, gd)
+    assert abs(a - (1.5 + d - kd1 * phi1(e, gd))) <= 1e-12 * (1 + abs(a))
+    assert abs(b - (-kd2 * phi2(e, gd))) <= 1e-12 * (1 + abs(b))
+
+
+def test_kernel_plant_rows_equal_plant_rhs():
+    """The kernel's plant rows (precomputed ratios, shared trig) equal the reference plant (1)-(2), 1e-12."""
+    s = circle_scenario()
+    s = s.replace(vehicles=(s.vehicles[0].replace(params=ff.PAPER.replace(mass=2.3)),))
+    p = pack([s])
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        x = p.x0[0].copy()
+        x[0, :12] = rng.normal(size=12)
+        held = np.zeros((1, L.NH))
+        held[0, :4] = rng.normal(size=4) * [10, 1, 1, 1] + [25, 0, 0, 0]
+        dc, rc = np.zeros((1, 6)), np.zeros((1, 12))
+        fill_time_cache(0.3, 0, p.ci, p.g[0], p.ref[0], p.dist[0], p.dsamp, dc, rc)
+        dc[0] = rng.normal(size=6)
+        dx = np.zeros_like(x)
+        vehicle_derivative(0, x, p.pp[0], p.mp[0], p.ci, p.g[0], dc, rc, held, dx, np.empty(64))
+        want = plant_rhs(x[0, :12], held[0, :4], dc[0], ff.PAPER.replace(mass=2.3))
+        np.testing.assert_allclose(dx[0, :12], want, rtol=1e-12, atol=1e-12)
