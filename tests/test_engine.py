@@ -171,3 +171,38 @@ def test_decimated_batch_keeps_summary():
     assert thin.state.shape[0] == 2
     assert thin.summary == full.summary
     np.testing.assert_array_equal(thin.state[-1], full.state[-1])
+
+
+def test_ideal_actuators_deliver_the_command(e1_nststsm):
+    """With actuator_lag = 0 the delivered inputs are the held command (the paper's model)."""
+    assert np.all(e1_nststsm.signal("applied_inputs", 0)[1:, 1:] == 0.0)  # the lag state stays unused
+    assert e1_nststsm.config["vehicles"][0]["actuator_lag"] == 0.0
+
+
+def test_actuator_lag_is_first_order():
+    """Over each step the delivered input follows a + (c - a)(1 - exp(-dt/tau)) for the held command c.
+
+    RK4 on this linear lag errs by about (dt/tau)^5/120 = 2.6e-9 of |c - a| (dt/tau = 0.05): bound 1e-8.
+    """
+    tau = 0.02
+    s = circle_scenario(t_final=1.0)
+    s = s.replace(vehicles=(s.vehicles[0].replace(actuator_lag=tau),))
+    res = ff.simulate(s)
+    assert res.ok, res.message
+    a = res.signal("applied_inputs", 0)
+    c = np.column_stack([res.signal("thrust", 0), res.signal("inputs", 0)])
+    assert a[0, 0] == pytest.approx(2.0 * 9.8)  # starts at hover thrust
+    want = a[:-1] + (c[:-1] - a[:-1]) * (1 - math.exp(-s.sim.dt / tau))
+    assert np.all(np.abs(a[1:] - want) <= 1e-8 * np.abs(c[:-1] - a[:-1]) + 1e-12)
+
+
+def test_small_actuator_lag_still_flies_the_circle():
+    """A 5 ms motor lag: the paper's gains still converge (|e| < 1e-3 m over 10-20 s); the observer,
+    fed the delivered wrench, still recovers a constant 0.5 disturbance within 0.05."""
+    s = circle_scenario()
+    v = s.vehicles[0].replace(actuator_lag=0.005, disturbance=ff.constant(0.5))
+    res = ff.simulate(s.replace(vehicles=(v,)))
+    assert res.ok, res.message
+    t = res.time
+    assert np.max(np.abs(res.signal("position_error", 0)[t >= 10])) < 1e-3
+    assert np.max(np.abs(res.signal("observer_error", 0)[t >= 10])) < 0.05

@@ -90,6 +90,8 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
             xs[L.XHAT:L.XHAT + 6] = xs[6:12]
             xs[L.FILT] = v.attitude[0]
             xs[L.FILT + 3] = v.attitude[1]
+            row[L.G_TAU] = v.actuator_lag
+            xs[L.ACT] = v.params.mass * v.params.gravity  # a lagged actuator starts at hover thrust
             if v.follower is not None:
                 fs = v.follower
                 fg = fs.gains

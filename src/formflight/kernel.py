@@ -34,7 +34,7 @@ from .trajectories import axis_eval
 LEV0 = 1.1
 LEV1 = 1.5
 LEV2 = 2.0
-NWK = 48  # scratch floats per call
+NWK = 48  # scratch floats per call (wk[42:46]: the applied inputs)
 
 
 @jit_inline
@@ -244,7 +244,17 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
     x = X[i]
     dx = dX[i]
     gi = g[i]
-    u1 = held[i, L.H_U]
+    # the inputs the rotors deliver: the held command, or a first-order lag behind it
+    tau = gi[L.G_TAU]
+    ua = wk[42:46]
+    for a in range(4):
+        if tau > 0.0:
+            ua[a] = x[L.ACT + a]
+            dx[L.ACT + a] = (held[i, L.H_U + a] - x[L.ACT + a]) / tau
+        else:
+            ua[a] = held[i, L.H_U + a]
+            dx[L.ACT + a] = 0.0
+    u1 = ua[0]
     f = wk[12:18]
     # thrust direction at the measured attitude: shared by the plant (3) and the observer's applied input
     rx, ry, rz = thrust_direction(x[3], x[4], x[5])
@@ -261,9 +271,9 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
     dx[6] = f[0] + rx * u1 * im + dc[i, 0]
     dx[7] = f[1] + ry * u1 * im + dc[i, 1]
     dx[8] = f[2] + rz * u1 * im - ppi[L.P_G] + dc[i, 2]
-    dx[9] = f[3] + ppi[L.P_BX] * held[i, L.H_U + 1] + dc[i, 3]
-    dx[10] = f[4] + ppi[L.P_BY] * held[i, L.H_U + 2] + dc[i, 4]
-    dx[11] = f[5] + ppi[L.P_BZ] * held[i, L.H_U + 3] + dc[i, 5]
+    dx[9] = f[3] + ppi[L.P_BX] * ua[1] + dc[i, 3]
+    dx[10] = f[4] + ppi[L.P_BY] * ua[2] + dc[i, 4]
+    dx[11] = f[5] + ppi[L.P_BZ] * ua[3] + dc[i, 5]
     # observer (21) with the model parameters and the applied input (eq (3) at the measured attitude)
     mpi = mp[i]
     drift(x, mpi, f)
@@ -272,9 +282,9 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
     bu[0] = rx * u1 * imm
     bu[1] = ry * u1 * imm
     bu[2] = rz * u1 * imm - mpi[L.P_G]
-    bu[3] = mpi[L.P_BX] * held[i, L.H_U + 1]
-    bu[4] = mpi[L.P_BY] * held[i, L.H_U + 2]
-    bu[5] = mpi[L.P_BZ] * held[i, L.H_U + 3]
+    bu[3] = mpi[L.P_BX] * ua[1]
+    bu[4] = mpi[L.P_BY] * ua[2]
+    bu[5] = mpi[L.P_BZ] * ua[3]
     gd = gi[L.G_GD]
     for j in range(6):
         a, b = observer_rates(x[L.XHAT + j], x[6 + j], f[j] + bu[j], x[L.DHAT + j], gi[L.G_KD1 + j],

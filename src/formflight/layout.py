@@ -12,10 +12,11 @@ index       content
 18-23       observer disturbance estimate d_hat (21)
 24-29       super-twisting integrator z of (34) (STSM, NSTSTSM)
 30-35       attitude command filter: [phi: y0, y1, y2], [theta: y0, y1, y2]
-36-38       follower reference pose (X_r, Y_r, psi_r) driven by (6)
-39-41       integral of the formation error e_m, for s_m of (54)
-42-44       formation super-twisting integrator z_m of (55)
-45-50       formation output filter: [v_x, v_y, w] each (y0, y1)
+36-39       actuator outputs [u1, u2, u3, u4] behind a first-order lag (when the lag is > 0)
+40-42       follower reference pose (X_r, Y_r, psi_r) driven by (6)
+43-45       integral of the formation error e_m, for s_m of (54)
+46-48       formation super-twisting integrator z_m of (55)
+49-54       formation output filter: [v_x, v_y, w] each (y0, y1)
 ==========  =====================================================
 """
 
@@ -26,11 +27,12 @@ XHAT = 12
 DHAT = 18
 ZI = 24
 FILT = 30
-POSE = 36
-IEM = 39
-ZM = 42
-UMF = 45
-NS = 51
+ACT = 36
+POSE = 40
+IEM = 43
+ZM = 46
+UMF = 49
+NS = 55
 NPLANT = 12
 
 # plant / model parameter row: the 8 physical parameters, then derived ratios (precomputed
@@ -86,7 +88,8 @@ G_U1MIN = 78
 G_U1MAX = 79
 G_U23MAX = 80
 G_U4MAX = 81
-NG = 82
+G_TAU = 82  # actuator (motor) time constant, s; 0: ideal actuators
+NG = 83
 
 # reference row per axis (x, y, z, psi): p(t) = c0 + c1 t + c2 t^2 + A sin(w t + ph)
 R_C0, R_C1, R_C2, R_A, R_W, R_PH = range(6)

@@ -22,6 +22,7 @@ SIGNALS: dict[str, tuple[str, int, int, str, tuple[str, ...]]] = {
     "disturbance_estimate": ("state", L.DHAT, 6, "m/s^2|rad/s^2", ("x", "y", "z", "phi", "theta", "psi")),
     "integrator": ("state", L.ZI, 6, "m/s^2|rad/s^2", ("x", "y", "z", "phi", "theta", "psi")),
     "reference_pose": ("state", L.POSE, 3, "m|rad", ("X", "Y", "psi")),
+    "applied_inputs": ("state", L.ACT, 4, "N|N|N|N m", ("u1", "u2", "u3", "u4")),
     "thrust": ("aux", L.A_U, 1, "N", ("u1",)),
     "inputs": ("aux", L.A_U + 1, 3, "N|N|N m", ("u2", "u3", "u4")),
     "virtual_control": ("aux", L.A_V, 3, "m/s^2", ("ux", "uy", "uz")),
@@ -54,6 +55,7 @@ STATE_NAMES = (
     + [f"observer.d_hat.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]
     + [f"controller.z.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]
     + [f"command_filter.{a}.{k}" for a in ("phi", "theta") for k in ("y0", "y1", "y2")]
+    + [f"actuator.{u}" for u in ("u1", "u2", "u3", "u4")]
     + [f"formation.reference_pose.{c}" for c in ("X", "Y", "psi")]
     + [f"formation.integral_e_m.{c}" for c in ("lam_x", "lam_y", "psi")]
     + [f"formation.z_m.{c}" for c in ("lam_x", "lam_y", "psi")]

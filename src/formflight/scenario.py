@@ -160,6 +160,11 @@ class VehicleSpec:
         Initial state (m, rad, m/s, rad/s).
     disturbance : six Disturbance (x, y, z, phi, theta, psi)
     limits : Limits
+    actuator_lag : float
+        Time constant (s) of a first-order lag between the commanded and the delivered
+        [u1, u2, u3, u4] (motor dynamics); 0 (default, the paper) for ideal actuators. The
+        lagged actuator starts at hover thrust m g and zero torques, and the observer is fed
+        its output (the wrench the rotors deliver), not the command.
     """
 
     name: str
@@ -174,6 +179,7 @@ class VehicleSpec:
     rates: tuple[float, float, float] = (0.0, 0.0, 0.0)
     disturbance: tuple[Disturbance, ...] = (NONE,) * 6
     limits: Limits = field(default_factory=Limits)
+    actuator_lag: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -183,6 +189,9 @@ class VehicleSpec:
         for n in ("position", "attitude", "velocity", "rates"):
             object.__setattr__(self, n, _vec3(f"vehicle.{self.name}.{n}", getattr(self, n)))
         object.__setattr__(self, "disturbance", per_channel(self.disturbance))
+        from .validation import nonnegative
+
+        object.__setattr__(self, "actuator_lag", nonnegative(f"vehicle.{self.name}.actuator_lag", self.actuator_lag))
         if self.follower is None and self.reference is None:
             raise ConfigError(f"vehicle.{self.name}.reference", None,
                               "a Reference for a vehicle without a leader")

@@ -147,6 +147,8 @@ _vehicle = Table({
     "controller": _controller,
     "disturbance": _disturbance,
     "limits": _limits,
+    "actuator_lag": Num(0.0, "first-order motor lag between command and delivered thrust/torques (0: ideal)", "s",
+                        lo=0, hi=1),
 })
 
 _sim = Table({
@@ -427,4 +429,5 @@ def _build_vehicle(path: str, v: dict[str, Any]) -> VehicleSpec:
                                                                                           v["controller"]),
                        reference=ref, follower=follower, position=tuple(v["position"]), attitude=tuple(v["attitude"]),
                        velocity=tuple(v["velocity"]), rates=tuple(v["rates"]),
-                       disturbance=_disturbance_from(f"{path}.disturbance", v["disturbance"]), limits=limits)
+                       disturbance=_disturbance_from(f"{path}.disturbance", v["disturbance"]), limits=limits,
+                       actuator_lag=v["actuator_lag"])

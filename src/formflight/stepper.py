@@ -34,6 +34,9 @@ class TrackingController:
         The nominal model the law and observer use.
     limits : Limits
     command_filter : CommandFilter
+    actuator_lag : float
+        Time constant (s) of the first-order actuator model whose output feeds the observer
+        (0: the observer takes the command as delivered).
 
     Examples
     --------
@@ -42,7 +45,8 @@ class TrackingController:
     """
 
     def __init__(self, config: ControllerConfig | None = None, params: VehicleParams = PAPER,
-                 limits: Limits | None = None, command_filter: CommandFilter | None = None) -> None:
+                 limits: Limits | None = None, command_filter: CommandFilter | None = None,
+                 actuator_lag: float = 0.0) -> None:
         self.config = config or ControllerConfig()
         self.params = params
         self.limits = limits or Limits()
@@ -58,6 +62,9 @@ class TrackingController:
         cf = self.command_filter
         self._g[0, L.G_FWN], self._g[0, L.G_FZ], self._g[0, L.G_FL] = cf.wn, cf.zeta, cf.lipschitz
         self._g[0, L.G_TILT:L.G_U4MAX + 1] = self.limits.as_array()
+        from .validation import nonnegative
+
+        self._g[0, L.G_TAU] = nonnegative("actuator_lag", actuator_lag)
         self._dist = np.full((1, 6, 1, L.ND), np.inf)
         self._dsamp = np.zeros((0, 1, 6))
         self._wk = np.empty(64)
@@ -115,6 +122,7 @@ class TrackingController:
             self._x[0, L.XHAT:L.XHAT + 6] = x[6:12]
             self._x[0, L.FILT] = x[3]
             self._x[0, L.FILT + 3] = x[4]
+            self._x[0, L.ACT] = self.params.mass * self.params.gravity
         else:
             h = float(t) - self._t
             if h < 0:
