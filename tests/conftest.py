@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import settings
 
 import formflight as ff
+
+# Property-based tests draw the same examples on every run (deterministic CI).
+settings.register_profile("formflight", derandomize=True)
+settings.load_profile("formflight")
 from formflight.disturbances import TABLE6
 
 

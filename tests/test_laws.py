@@ -3,7 +3,7 @@
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import formflight as ff
@@ -50,10 +50,14 @@ def test_fntsm_law_is_the_reaching_law(e1, e2):
 
 
 @settings(max_examples=200, deadline=None)
+@example(e1=1.548188625301319e-201, e2=-7.897814872064006e-174)
 @given(e1=err, e2=err)
 def test_integrator_shortcut_keeps_the_sign(e1, e2):
-    """The kernel's sign shortcut: with e1 e2 >= 0, sign(e1 + e2) = sign(e1 + sig^(7/5)(e2)/beta)."""
-    if e1 * e2 >= 0:
+    """The kernel's sign shortcut: with e1, e2 of one sign, sign(e1 + e2) = sign(e1 + sig^(7/5)(e2)/beta).
+
+    (A first version tested ``e1 * e2 >= 0``, which a product underflowing to -0.0 let through.)
+    """
+    if (e1 >= 0 and e2 >= 0) or (e1 <= 0 and e2 <= 0):
         s_full = e1 + sig(e2, 7 / 5) / 5.0
         assert integrator_rate(L.K_NSTSTSM, e1 + e2, 1.0, 0.0) == integrator_rate(L.K_NSTSTSM, s_full, 1.0, 0.0)
 
