@@ -308,7 +308,8 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
         else:
             e1 = x[5] - r[9]
             e2 = x[11] - r[10]
-        if kind == L.K_NSTSTSM and gi[L.G_BS + j] == 0.0 and ((e1 >= 0.0 and e2 >= 0.0) or (e1 <= 0.0 and e2 <= 0.0)):
+        same_sign = (e1 >= 0.0 and e2 >= 0.0) or (e1 <= 0.0 and e2 <= 0.0)
+        if kind == L.K_NSTSTSM and gi[L.G_BS + j] == 0.0 and same_sign:
             # s = e1 + sig^(p1/q1)(e2)/beta: with e1, e2 of one sign, sign(s) = sign(e1 + e2) exactly,
             # and z' = -k2 sign(s) needs nothing more (no power to evaluate)
             s = e1 + e2
