@@ -6,11 +6,11 @@ import pytest
 from hypothesis import settings
 
 import formflight as ff
+from formflight.disturbances import TABLE6
 
 # Property-based tests draw the same examples on every run (deterministic CI).
 settings.register_profile("formflight", derandomize=True)
 settings.load_profile("formflight")
-from formflight.disturbances import TABLE6
 
 
 def circle_scenario(kind: str = "nststsm", dt: float = 1e-3, t_final: float = 20.0, **ctrl) -> ff.Scenario:
