@@ -179,7 +179,8 @@ def warmup() -> None:
 
     t0 = time.perf_counter()
     sf = scenario_file.load("paper-formation", {"sim.t_final": 0.01, "sim.dt": 1e-3})
-    engine.simulate(sf.scenario)
+    engine.simulate(sf.scenario)  # the single-run driver
+    engine.simulate_batch([sf.scenario, sf.scenario])  # the threaded batch driver
     click.echo(f"kernel ready in {time.perf_counter() - t0:.1f} s")
 
 

@@ -149,11 +149,12 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     chunk_steps : int, optional
         Steps per kernel call (default: all at once, or about 1/50 of the run with ``progress``).
     threads : int, optional
-        Threads to spread the runs over (default: numba's setting, ``NUMBA_NUM_THREADS``).
+        Threads to spread the runs over (default: numba's setting, ``NUMBA_NUM_THREADS``);
+        1, or a single run, runs on the calling thread.
     """
     import numba
 
-    from .kernel import run_batch, scratch
+    from .kernel import run_batch, run_serial, scratch
 
     packed = pack(scenarios)
     s0 = scenarios[0]
@@ -180,7 +181,8 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
         k0 = 0
         while True:
             k1 = min(n, k0 + chunk_steps)
-            run_batch(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist, packed.dsamp,
+            driver = run_serial if nb == 1 or threads == 1 else run_batch
+            driver(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist, packed.dsamp,
                       sim.dt, k0, k1, n, sim.control_every, sim.record_every, method, sim.divergence_bound,
                       rec_state, rec_aux, status, summ, sim.summary_band, sim.steady_start, *work, active)
             if progress is not None:

@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 from numba import prange
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from . import layout as L
 from ._jit import jit, jit_inline, jit_parallel
@@ -496,6 +498,44 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
             return
 
 
+@intrinsic
+def borrow(typingctx, arr):
+    """A view of ``arr`` without a reference count (its meminfo and parent left null).
+
+    Inside numba's parallel loops array slices come this way; a plain loop's slices carry
+    the parent's meminfo, and every view the inlined kernel takes of them then costs an
+    atomic reference-count update (measured: 2.4 against 1.1 us per vehicle-step). Valid
+    while the caller holds ``arr``, as :func:`run_serial` does for the whole call.
+    """
+
+    def codegen(context, builder, signature, args):
+        src = context.make_array(signature.args[0])(context, builder, value=args[0])
+        out = context.make_array(signature.return_type)(context, builder)
+        out.meminfo = cgutils.get_null_value(out.meminfo.type)
+        out.parent = cgutils.get_null_value(out.parent.type)
+        out.nitems = src.nitems
+        out.itemsize = src.itemsize
+        out.data = src.data
+        out.shape = src.shape
+        out.strides = src.strides
+        return out._getvalue()
+
+    return arr(arr), codegen
+
+
+@jit
+def run_serial(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
+               bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, active):
+    """:func:`run_batch` on the calling thread (single runs: no thread pool to compile or start)."""
+    for b in range(X.shape[0]):
+        if status[b, 0] == L.S_OK:
+            run_one(borrow(X[b]), borrow(held[b]), borrow(pp[b]), borrow(mp[b]), borrow(ci), borrow(g[b]),
+                    borrow(ref[b]), borrow(dist[b]), borrow(dsamp), dt, k0, k1, nsteps, ctrl_every, rec_every,
+                    method, bound, borrow(rec_state[b]), borrow(rec_aux[b]), borrow(status[b]), borrow(summ[b]),
+                    band, t_steady, borrow(wk[b]), borrow(aux[b]), borrow(held_scratch[b]), borrow(kk[b]),
+                    borrow(xs[b]), borrow(dc[b]), borrow(rc[b]), borrow(active))
+
+
 def scratch(nb, nv):
     """Per-run scratch arrays for :func:`run_batch` (allocated once per batch, outside the kernel)."""
     return (np.empty((nb, NWK)), np.zeros((nb, nv, L.NA)), np.empty((nb, nv, L.NH)), np.zeros((nb, 4, nv, L.NS)),
@@ -507,9 +547,8 @@ def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl
               bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, active):
     """Advance every run of the batch (threads over runs); runs that diverged are left as they are.
 
-    Also used for a single run: inside the parallel loop numba hands run_one its array
-    slices without reference counts, which measured 1.5 us per vehicle-step against 2.4 us
-    for the same call from a plain loop.
+    Inside the parallel loop numba hands run_one its array slices without reference
+    counts (see :func:`borrow`); single runs go through :func:`run_serial` instead.
     """
     for b in prange(X.shape[0]):
         if status[b, 0] == L.S_OK:
