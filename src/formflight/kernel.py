@@ -360,6 +360,14 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
 
 
 @jit_inline
+def copy2(src, dst):
+    """``dst[:, :] = src`` as a plain loop (numba's generic slice assignment costs seconds to compile)."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@jit_inline
 def summarise(t, X, aux, summ, band, t_steady):
     """Update the online summary (:data:`formflight.layout.M_TOUT` ...) after a controller update."""
     for i in range(X.shape[0]):
@@ -451,7 +459,7 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
         record = k % rec_every == 0
         if control or record:
             if not control:  # a recording between updates: evaluate the law without applying it
-                held_scratch[:, :] = held
+                copy2(held, held_scratch)
             target = held if control else held_scratch
             update_all(X, mp, ci, g, dc[0], rc[0], target, aux, wk)
             if control:
@@ -467,13 +475,13 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
                         aux[i, L.A_ATTCMD] = held[i, L.H_ATTCMD]
                         aux[i, L.A_ATTCMD + 1] = held[i, L.H_ATTCMD + 1]
                 ir = k // rec_every
-                rec_state[ir] = X
-                rec_aux[ir] = aux
+                copy2(X, rec_state[ir])
+                copy2(aux, rec_aux[ir])
         if k == nsteps:
             break
         for st in range(n_stage):
             if st == 0:
-                xs[:, :] = X
+                copy2(X, xs)
                 tc = 0
             else:
                 h = dt if st == 3 else 0.5 * dt
@@ -486,8 +494,8 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
             for i in range(nv):
                 for j in range(active[i]):
                     X[i, j] += dt / 6.0 * (kk[0, i, j] + 2.0 * kk[1, i, j] + 2.0 * kk[2, i, j] + kk[3, i, j])
-            dc[0, :, :] = dc[2]
-            rc[0, :, :] = rc[2]
+            copy2(dc[2], dc[0])
+            copy2(rc[2], rc[0])
             have_now = True
         else:
             for i in range(nv):
