@@ -164,8 +164,8 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     nb, nv = packed.x0.shape[:2]
     x = packed.x0.copy()
     held = np.zeros((nb, nv, L.NH))
-    rec_state = np.full((nb, nrec, nv, L.NS), np.nan)
-    rec_aux = np.full((nb, nrec, nv, L.NA), np.nan)
+    rec_state = np.empty((nb, nrec, nv, L.NS))  # the kernel writes every row; rows after a stop -> nan below
+    rec_aux = np.empty((nb, nrec, nv, L.NA))
     status = np.zeros((nb, 4), dtype=np.int64)
     summ = np.zeros((nb, nv, L.NM))
     summ[:, :, L.M_TOUT:L.M_TOUT + 3] = -1.0
@@ -199,6 +199,9 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
         code = int(st[0])
         message, t_div = "ok", None
         if code != L.S_OK:
+            last = (int(st[1]) - 1) // sim.record_every  # the last row recorded before the failed step
+            rec_state[b, last + 1:] = np.nan
+            rec_aux[b, last + 1:] = np.nan
             t_div = float(st[1] * sim.dt)
             message = (f"{STATUS_TEXT[code]} at t = {t_div:.6g} s (step {int(st[1])}, dt = {sim.dt:g} s): "
                        f"vehicle {s.vehicles[int(st[2])].name!r}, state {STATE_NAMES[int(st[3])]}")
