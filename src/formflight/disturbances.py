@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import layout as L
-from ._jit import jit_inline
+from ._jit import jit, jit_inline
 from .errors import ConfigError
 from .validation import finite
 
@@ -120,7 +120,7 @@ def per_channel(d: Disturbance | Sequence[Disturbance]) -> tuple[Disturbance, ..
     return seq
 
 
-@jit_inline
+@jit
 def disturbance_eval(dist, i, j, t):
     """Sum at time t of the packed segments ``dist[i, j]`` (shape (S, 6)) of vehicle i, channel j."""
     acc = 0.0

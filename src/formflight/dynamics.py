@@ -120,7 +120,7 @@ def drift(x, p, out):
     out[5] = x[9] * x[10] * p[L.P_CZ] - p[L.P_KTZ] * x[11]
 
 
-@jit_inline
+@jit
 def input_gain(p, out):
     """The input gains b of (5): ``b = diag[1, 1, 1, l/Ix, l/Iy, 1/Iz]`` into ``out[0:6]``."""
     out[0] = 1.0
@@ -131,7 +131,7 @@ def input_gain(p, out):
     out[5] = p[L.P_BZ]
 
 
-@jit_inline
+@jit
 def applied_input(x, u, p, out):
     """The input ``b u`` that the plant really receives, in the channel order of (5).
 

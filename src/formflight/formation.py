@@ -68,7 +68,7 @@ def formation_input_matrix(e_psi: float) -> np.ndarray:
     return np.array([[-c, s, 0.0], [-s, -c, 0.0], [0.0, 0.0, 1.0]])
 
 
-@jit_inline
+@jit
 def formation_law(e, ie, zm, f_m, e_psi, cm, km1, km3, band, u_out, s_out):
     """The formation controller (54)-(55).
 

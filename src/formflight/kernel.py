@@ -102,7 +102,7 @@ def reference_at(i, X, ci, held, rc, r):
     r[11] = dw
 
 
-@jit_inline
+@jit
 def formation_errors(i, X, ci, g, out):
     """lam_x, lam_y, e_psi (7) and e_m (10) of follower i into ``out[0:6]``; returns the leader index."""
     j = ci[i, L.I_LEADER]
@@ -119,7 +119,7 @@ def formation_errors(i, X, ci, g, out):
     return j
 
 
-@jit_inline
+@jit
 def attitude_reference(x, gi, fkind, cmd_phi, cmd_theta, r, ar):
     """Attitude reference (value, rate, acceleration) for phi, theta (command filter) and psi (r).
 
@@ -144,7 +144,7 @@ def attitude_reference(x, gi, fkind, cmd_phi, cmd_theta, r, ar):
     ar[8] = r[11]
 
 
-@jit_inline
+@jit
 def true_disturbance(t, hidx, i, dist, dsamp, j):
     """The disturbance acting on channel j of vehicle i (segments plus sampled callable)."""
     d = disturbance_eval(dist, i, j, t)
@@ -367,7 +367,7 @@ def copy2(src, dst):
             dst[i, j] = src[i, j]
 
 
-@jit_inline
+@jit
 def summarise(t, X, aux, summ, band, t_steady):
     """Update the online summary (:data:`formflight.layout.M_TOUT` ...) after a controller update."""
     for i in range(X.shape[0]):

@@ -13,12 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import layout as L
-from ._jit import jit_inline
+from ._jit import jit, jit_inline
 from .errors import ConfigError
 from .validation import finite
 
 
-@jit_inline
+@jit
 def axis_eval(ref, i, ax, t):
     """Value, rate and acceleration at time t of axis ``ax`` of the packed reference ``ref[i]``."""
     c0 = ref[i, ax, L.R_C0]
