@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import layout as L
-from ._jit import jit, jit_inline
+from ._jit import jit
 from .errors import ConfigError
 from .validation import finite
 

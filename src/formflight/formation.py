@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._jit import jit, jit_inline
+from ._jit import jit
 from .errors import ConfigError
 from .mathfn import sign_band, st_term
 from .validation import finite, nonnegative, vector
