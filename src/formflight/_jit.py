@@ -26,7 +26,8 @@ def jit_parallel(fn):
     """Compile the batch driver: threads over runs (``prange``), cached on disk."""
     return numba.njit(parallel=True, **OPTIONS)(fn)
 
-#: Helpers that take arrays: inlined in numba's IR, so the array arguments cost no call and
-#: no reference counting (measured on the 1000-run batch: 0.93M -> 1.5M vehicle-steps/s, for
-#: about 2 s more compilation).
+#: The per-stage pieces of the kernel (time cache, controller update, derivative, state scan,
+#: the drift of (5)): inlined in numba's IR, so their many array arguments cost no call.
+#: Measured: nothing inlined 0.93M vehicle-steps/s on the batch; these inlined 2.0M with a
+#: 7.8 s compile; every helper inlined 2.0M but 8.9 s (each inlining copies the callee's IR).
 jit_inline = numba.njit(inline="always", **OPTIONS)
