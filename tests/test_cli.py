@@ -55,6 +55,21 @@ def test_run_without_figures_with_mat(tmp_path):
     assert m["time"].size == 1001
 
 
+def test_export_every_thins_time_series_only(tmp_path):
+    """--export-every 10 keeps every 10th sample in the files; metrics.json is unchanged (full resolution)."""
+    import pandas as pd
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    common = ["--t-final", "0.5", "--no-figures", "--set", "compare=[\"nststsm\"]"]
+    assert invoke("run", "paper-circle", "--out", str(a), *common).exit_code == 0
+    assert invoke("run", "paper-circle", "--out", str(b), *common, "--export-every", "10").exit_code == 0
+    ta = pd.read_parquet(a / "timeseries" / "nststsm.parquet")
+    tb = pd.read_parquet(b / "timeseries" / "nststsm.parquet")
+    assert len(ta) == 1001 and len(tb) == 101
+    assert (tb["uav.position.x"].to_numpy() == ta["uav.position.x"].to_numpy()[::10]).all()
+    assert json.loads((a / "metrics.json").read_text())["runs"] == json.loads((b / "metrics.json").read_text())["runs"]
+
+
 def test_divergence_exits_1_and_still_writes(tmp_path):
     out = tmp_path / "d"
     res = invoke("run", "paper-circle", "--out", str(out), "--t-final", "2", "--no-figures",

@@ -111,9 +111,11 @@ def show(scenario: str, dt: float | None, t_final: float | None, sets: tuple[str
 @click.option("--mat", is_flag=True, help="Also write MATLAB .mat time series.")
 @click.option("--format", "fmt", type=click.Choice(["parquet", "csv"]), default="parquet", show_default=True,
               help="Time-series format.")
+@click.option("--export-every", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Keep every N-th recorded sample in the time-series files (metrics use them all).")
 @_guard
 def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, figure_formats, mat: bool,
-        fmt: str) -> None:
+        fmt: str, export_every: int) -> None:
     """Run SCENARIO and write metrics.json, time series, tables and figures into OUT."""
     _set_formats(figure_formats)
     from .experiment import run_study
@@ -136,7 +138,7 @@ def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, fig
             study = run_study(sf, rule, progress=prog)
     else:
         study = run_study(sf, rule)
-    written = write_run(study, sf, out, figures=not no_figures, mat=mat, fmt=fmt)
+    written = write_run(study, sf, out, figures=not no_figures, mat=mat, fmt=fmt, export_every=export_every)
     bad = [r for r in study.results.values() if not r.ok]
     click.echo(f"{sf.name}: {len(study.results)} run(s) in {time.perf_counter() - t0:.2f} s, "
                f"dt = {sf.scenario.sim.dt:g} s ({sf.scenario.sim.integrator.value}); {len(written)} files and "

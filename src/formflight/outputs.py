@@ -116,14 +116,14 @@ def study_figures(study: Study, sf: ScenarioFile, out: Path, written: list[Path]
 
 
 def write_run(study: Study, sf: ScenarioFile, out: Path, *, figures: bool = True, mat: bool = False,
-              fmt: str = "parquet") -> list[Path]:
+              fmt: str = "parquet", export_every: int = 1) -> list[Path]:
     """Everything ``formflight run`` writes, into ``out`` (staged, so whole or not at all)."""
     with staging(out) as tmp:
         written: list[Path] = []
         doc = study_metrics(study, sf)
         dump_json(tmp / "metrics.json", doc)
         for v in study.variants:
-            res = study.results[v.label]
+            res = study.results[v.label].thinned(export_every)
             base = tmp / "timeseries" / v.label
             base.parent.mkdir(parents=True, exist_ok=True)
             if fmt == "parquet":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import tempfile
@@ -153,6 +154,13 @@ class SimResult:
 
     # ------------------------------------------------------------------ export
 
+    def thinned(self, every: int) -> SimResult:
+        """A view keeping every ``every``-th recorded sample (for smaller exports); metrics should use the full one."""
+        if every == 1:
+            return self
+        sl = slice(None, None, int(every))
+        return dataclasses.replace(self, time=self.time[sl], state=self.state[sl], aux=self.aux[sl])
+
     def columns(self) -> dict[str, np.ndarray]:
         """Flat columns ``"<vehicle>.<signal>.<component>"`` plus ``"time"``."""
         cols: dict[str, np.ndarray] = {"time": self.time}
@@ -191,7 +199,11 @@ class SimResult:
             import pyarrow.parquet as pq
         except ImportError as exc:  # pragma: no cover - depends on the install
             raise ImportError("Parquet export needs pyarrow: pip install 'formflight[io]'") from exc
-        table = pa.table(self.columns())
+        cols = self.columns()
+        block = np.empty((len(cols), len(self.time)))  # one contiguous row per column: zero-copy into Arrow
+        for k, v in enumerate(cols.values()):
+            block[k] = v
+        table = pa.Table.from_arrays([pa.array(block[k]) for k in range(len(cols))], names=list(cols))
         table = table.replace_schema_metadata({"formflight": json.dumps(self._meta())})
         p = Path(path)
         with atomic_path(p) as tmp:
