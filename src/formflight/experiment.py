@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .controllers import ControllerConfig, ControllerKind, NSTSTSMGains, equal_gain_baseline, scale_gains
-from .engine import simulate, simulate_batch
+from .engine import simulate
 from .errors import ConfigError
 from .result import SimResult
 from .scenario import Scenario
@@ -120,7 +120,8 @@ def variants(sf: ScenarioFile, rule: str | None = None) -> list[Variant]:
 
 def run_study(sf: ScenarioFile, rule: str | None = None,
               progress: Callable[[float], None] | None = None) -> Study:
-    """Run every variant of a scenario file (one batch when they share a shape, else one by one)."""
+    """Run every variant of a scenario file, one after the other (variants differ in controller kind,
+    which a batch shares, so they cannot share a batch)."""
     vs = variants(sf, rule)
     study = Study(sf.name, rule or sf.baseline_rule, vs)
     for k, v in enumerate(vs):
@@ -132,4 +133,4 @@ def run_study(sf: ScenarioFile, rule: str | None = None,
     return study
 
 
-__all__ = ["Study", "Variant", "run_study", "simulate_batch", "tune", "variants", "with_kind"]
+__all__ = ["Study", "Variant", "run_study", "tune", "variants", "with_kind"]
