@@ -37,10 +37,6 @@ class ConfigError(ValueError):
         super().__init__(msg)
 
 
-class SimulationDiverged(RuntimeError):
-    """Raised on request when a simulation left its bounds (see ``SimResult.status``)."""
-
-
 def closest(name: str, options: Iterable[str]) -> str:
     """Return a 'did you mean' hint for ``name`` among ``options`` (empty if none is close)."""
     match = difflib.get_close_matches(name, list(options), n=1, cutoff=0.6)

@@ -121,8 +121,3 @@ def observer_convergence(t: np.ndarray, d_hat: np.ndarray, d: np.ndarray, t_even
         return (math.nan, math.nan)
     m = _window(t, tc, t_next)
     return (tc - t_event, float(np.max(np.abs(e[m]))))
-
-
-def max_abs_rate_of_change(t: np.ndarray, y: np.ndarray) -> float:
-    """``max |dy/dt|`` by finite differences (used to spot step-rate switching)."""
-    return float(np.max(np.abs(np.diff(y) / np.diff(t)))) if y.size > 1 else math.nan

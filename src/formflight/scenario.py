@@ -20,7 +20,7 @@ from .errors import ConfigError, closest
 from .formation import FollowerSpec
 from .params import PAPER, Limits, VehicleParams
 from .trajectories import Reference
-from .validation import finite, positive
+from .validation import finite, nonnegative, positive
 
 
 class Integrator(enum.StrEnum):
@@ -189,8 +189,6 @@ class VehicleSpec:
         for n in ("position", "attitude", "velocity", "rates"):
             object.__setattr__(self, n, _vec3(f"vehicle.{self.name}.{n}", getattr(self, n)))
         object.__setattr__(self, "disturbance", per_channel(self.disturbance))
-        from .validation import nonnegative
-
         object.__setattr__(self, "actuator_lag", nonnegative(f"vehicle.{self.name}.actuator_lag", self.actuator_lag))
         if self.follower is None and self.reference is None:
             raise ConfigError(f"vehicle.{self.name}.reference", None,

@@ -21,6 +21,7 @@ from .errors import ConfigError
 from .params import PAPER, Limits, VehicleParams
 from .scenario import CommandFilter, FilterKind
 from .trajectories import Reference
+from .validation import nonnegative
 
 
 class TrackingController:
@@ -62,8 +63,6 @@ class TrackingController:
         cf = self.command_filter
         self._g[0, L.G_FWN], self._g[0, L.G_FZ], self._g[0, L.G_FL] = cf.wn, cf.zeta, cf.lipschitz
         self._g[0, L.G_TILT:L.G_U4MAX + 1] = self.limits.as_array()
-        from .validation import nonnegative
-
         self._g[0, L.G_TAU] = nonnegative("actuator_lag", actuator_lag)
         self._dist = np.full((1, 6, 1, L.ND), np.inf)
         self._dsamp = np.zeros((0, 1, 6))
