@@ -159,3 +159,13 @@ def test_schema_docs_are_current():
 
     path = Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"
     assert path.read_text() == render()
+
+
+def test_json_outputs_write_never_as_null(tmp_path):
+    """A claim measured as 'never' (inf) or a nan figure is written as null, not a crash or invalid JSON."""
+    import numpy as np
+
+    from formflight.outputs import dump_json
+
+    dump_json(tmp_path / "c.json", {"measured": {"f1": float("inf"), "f2": np.float64(0.5)}, "x": [float("nan"), 1]})
+    assert json.loads((tmp_path / "c.json").read_text()) == {"measured": {"f1": None, "f2": 0.5}, "x": [None, 1]}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -57,16 +58,21 @@ def staging(out: Path):
 
 
 def dump_json(path: Path, data: Any) -> None:
+    """Write strict JSON: numpy scalars as numbers, nan/inf as null ("never converged", "no data")."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=2, allow_nan=False, default=_json_default) + "\n")
+    path.write_text(json.dumps(_json_ready(data), indent=2, allow_nan=False) + "\n")
 
 
-def _json_default(o: Any) -> Any:
+def _json_ready(o: Any) -> Any:
+    if isinstance(o, dict):
+        return {k: _json_ready(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_json_ready(v) for v in o]
     if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, float):
+        o = o.item()
+    if isinstance(o, float) and not math.isfinite(o):
         return None
-    raise TypeError(type(o).__name__)
+    return o
 
 
 def study_metrics(study: Study, sf: ScenarioFile) -> dict[str, Any]:
