@@ -75,12 +75,13 @@ def vehicle_metrics(res: SimResult, vehicle: str, analysis: dict[str, Any]) -> d
     band, rel = analysis["band"], analysis["relative_band"]
     win = tuple(analysis["steady_window"])
     cwin = tuple(analysis["chatter_window"])
+    e_pos, e_att = sig("position_error"), sig("attitude_error")  # each derived once
     out: dict[str, Any] = {
         "band": band,
-        "position": _tracking(t, sig("position_error"), AXES, band, rel, win),
-        "attitude": _tracking(t, sig("attitude_error"), ANGLES, band, rel, win),
+        "position": _tracking(t, e_pos, AXES, band, rel, win),
+        "attitude": _tracking(t, e_att, ANGLES, band, rel, win),
     }
-    ep = np.linalg.norm(sig("position_error"), axis=1)
+    ep = np.linalg.norm(e_pos, axis=1)
     mx, rms = M.steady_state_error(t, ep, *win)
     out["position"]["steady_state"]["norm_max"] = _num(mx)
     out["position"]["steady_state"]["norm_rms"] = _num(rms)
@@ -105,12 +106,12 @@ def vehicle_metrics(res: SimResult, vehicle: str, analysis: dict[str, Any]) -> d
                              for j, c in enumerate(CHANNELS)},
     }
     # attitude recovery after each event
-    ea = np.linalg.norm(sig("attitude_error")[:, :2], axis=1)
+    ea = np.linalg.norm(e_att[:, :2], axis=1)
     rec = []
     for k, te in enumerate(evs):
         tn = evs[k + 1] if k + 1 < len(evs) else float(t[-1])
         tc = M.convergence_time(t, ea, band, te, tn)
-        pos = np.abs(sig("position_error")[(t >= te) & (t <= tn)])
+        pos = np.abs(e_pos[(t >= te) & (t <= tn)])
         rec.append({"event_time": te, "attitude_recovery_time": _num(tc - te),
                     "position_error_max_after": {a: _num(float(np.max(pos[:, j]))) if pos.size else None
                                                  for j, a in enumerate(AXES)}})
