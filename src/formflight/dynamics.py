@@ -131,21 +131,30 @@ def input_gain(p, out):
     out[5] = p[L.P_BZ]
 
 
-@jit
-def applied_input(x, u, p, out):
-    """The input ``b u`` that the plant really receives, in the channel order of (5).
+@jit_inline
+def input_acceleration(rx, ry, rz, u, p, out):
+    """``b u`` of (5) for delivered inputs ``u = [u1, u2, u3, u4]`` into ``out[0:6]``.
 
-    Position rows: eq (3) at the *measured* attitude, ``R(phi, theta, psi) e3 u1/m - g e3``;
-    attitude rows: ``[l u2/Ix, l u3/Iy, u4/Iz]``. This is what the observer (21)
-    must be fed (equations.md, "what b u means").
+    Position rows: eq (3) with the thrust direction ``(rx, ry, rz)`` of the measured
+    attitude, ``[rx, ry, rz] u1/m - g e3``; attitude rows ``[l u2/Ix, l u3/Iy, u4/Iz]``.
+    The plant and the observer (21) both use it (the observer must be fed what the
+    plant receives; equations.md, "what b u means").
     """
-    ux, uy, uz = virtual_control(x[3], x[4], x[5], u[0], p[L.P_M], p[L.P_G])
-    out[0] = ux
-    out[1] = uy
-    out[2] = uz
+    a = u[0] * p[L.P_INVM]
+    out[0] = rx * a
+    out[1] = ry * a
+    out[2] = rz * a - p[L.P_G]
     out[3] = p[L.P_BX] * u[1]
     out[4] = p[L.P_BY] * u[2]
     out[5] = p[L.P_BZ] * u[3]
+
+
+@jit
+def applied_input(x, u, p, out):
+    """The input ``b u`` that the plant really receives at state ``x``: :func:`input_acceleration`
+    with the thrust direction of the measured attitude."""
+    rx, ry, rz = thrust_direction(x[3], x[4], x[5])
+    input_acceleration(rx, ry, rz, u, p, out)
 
 
 @jit

@@ -26,7 +26,7 @@ from . import layout as L
 from ._jit import jit, jit_inline, jit_parallel
 from .controllers import integrator_rate, law_term, sliding_variable
 from .disturbances import disturbance_eval
-from .dynamics import attitude_from_virtual, drift, input_gain, thrust_direction
+from .dynamics import attitude_from_virtual, drift, input_acceleration, input_gain, thrust_direction
 from .formation import formation_integrator_rate, formation_law, relative_position
 from .mathfn import sig, sign
 from .observers import observer_rates
@@ -256,37 +256,20 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
         else:
             ua[a] = held[i, L.H_U + a]
             dx[L.ACT + a] = 0.0
-    u1 = ua[0]
     f = wk[12:18]
     # thrust direction at the measured attitude: shared by the plant (3) and the observer's applied input
     rx, ry, rz = thrust_direction(x[3], x[4], x[5])
     # plant (1)-(2) with the true parameters
-    ppi = pp[i]
-    drift(x, ppi, f)
-    im = ppi[L.P_INVM]
-    dx[0] = x[6]
-    dx[1] = x[7]
-    dx[2] = x[8]
-    dx[3] = x[9]
-    dx[4] = x[10]
-    dx[5] = x[11]
-    dx[6] = f[0] + rx * u1 * im + dc[i, 0]
-    dx[7] = f[1] + ry * u1 * im + dc[i, 1]
-    dx[8] = f[2] + rz * u1 * im - ppi[L.P_G] + dc[i, 2]
-    dx[9] = f[3] + ppi[L.P_BX] * ua[1] + dc[i, 3]
-    dx[10] = f[4] + ppi[L.P_BY] * ua[2] + dc[i, 4]
-    dx[11] = f[5] + ppi[L.P_BZ] * ua[3] + dc[i, 5]
-    # observer (21) with the model parameters and the applied input (eq (3) at the measured attitude)
+    bu = wk[18:24]
+    drift(x, pp[i], f)
+    input_acceleration(rx, ry, rz, ua, pp[i], bu)
+    for j in range(6):
+        dx[j] = x[6 + j]
+        dx[6 + j] = f[j] + bu[j] + dc[i, j]
+    # observer (21) with the model parameters and the same delivered input
     mpi = mp[i]
     drift(x, mpi, f)
-    imm = mpi[L.P_INVM]
-    bu = wk[18:24]
-    bu[0] = rx * u1 * imm
-    bu[1] = ry * u1 * imm
-    bu[2] = rz * u1 * imm - mpi[L.P_G]
-    bu[3] = mpi[L.P_BX] * ua[1]
-    bu[4] = mpi[L.P_BY] * ua[2]
-    bu[5] = mpi[L.P_BZ] * ua[3]
+    input_acceleration(rx, ry, rz, ua, mpi, bu)
     gd = gi[L.G_GD]
     for j in range(6):
         a, b = observer_rates(x[L.XHAT + j], x[6 + j], f[j] + bu[j], x[L.DHAT + j], gi[L.G_KD1 + j],
