@@ -21,44 +21,23 @@ def verdicts(e2_result):
     return {c["id"]: c for c in C.evaluate(e1, e2)}
 
 
-def test_claim_E2_leader_converges_within_2s(verdicts):
-    """Measured 1.14 s (0.01 m band)."""
-    assert verdicts["E2-leader-converges-2s"]["verdict"] == "holds"
+# claim id -> what was measured when this check was written (dt = 1e-3)
+HOLDING = {
+    "E2-leader-converges-2s": "1.14 s (0.01 m band)",
+    "E2-followers-converge-5s": "0.91 s for both followers",
+    "E2-x-fluctuation-below-0.01": "at most 1.1e-3 m after the disturbance events",
+    "E2-attitude-recovers-0.5s": "at most 0.07 s after the 10 s step",
+    "E2-observer-converges-0.5s": "0.12-0.22 s into the 0.1 band",
+    "E2-observer-steady-error-0.1": "at most 4.4e-4",
+    "E2-formation-within-5s": "offset inside 0.01 m from 3.26 s",
+    "abstract-formation-steady-error-0.01": "1.8e-3 m over 5-50 s",
+}
 
 
-def test_claim_E2_followers_converge_within_5s(verdicts):
-    """Measured 0.91 s for both followers."""
-    assert verdicts["E2-followers-converge-5s"]["verdict"] == "holds"
-
-
-def test_claim_E2_x_error_fluctuates_below_1cm(verdicts):
-    """Measured at most 1.1e-3 m after the disturbance events."""
-    assert verdicts["E2-x-fluctuation-below-0.01"]["verdict"] == "holds"
-
-
-def test_claim_E2_attitude_recovers_within_half_second(verdicts):
-    """Measured at most 0.07 s after the 10 s step."""
-    assert verdicts["E2-attitude-recovers-0.5s"]["verdict"] == "holds"
-
-
-def test_claim_E2_observers_converge_about_half_second(verdicts):
-    """Measured 0.12-0.22 s into the 0.1 band."""
-    assert verdicts["E2-observer-converges-0.5s"]["verdict"] == "holds"
-
-
-def test_claim_E2_observer_steady_error_below_0p1(verdicts):
-    """Measured at most 4.4e-4."""
-    assert verdicts["E2-observer-steady-error-0.1"]["verdict"] == "holds"
-
-
-def test_claim_E2_formation_within_5s(verdicts):
-    """Measured offset inside 0.01 m from 3.26 s."""
-    assert verdicts["E2-formation-within-5s"]["verdict"] == "holds"
-
-
-def test_claim_abstract_formation_steady_error_below_1cm(verdicts):
-    """Measured 1.8e-3 m over 5-50 s."""
-    assert verdicts["abstract-formation-steady-error-0.01"]["verdict"] == "holds"
+@pytest.mark.parametrize("claim_id", list(HOLDING))
+def test_claim_holds(verdicts, claim_id):
+    """Each experiment-2 claim listed in HOLDING holds (measured values next to it)."""
+    assert verdicts[claim_id]["verdict"] == "holds", verdicts[claim_id]["why"]
 
 
 def test_claim_E2_leader_tracking_within_1s_does_not_hold(verdicts):
