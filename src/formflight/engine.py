@@ -154,7 +154,7 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     """
     import numba
 
-    from .kernel import run_batch, run_serial, scratch
+    from .kernel import run_batch, run_one, scratch
 
     packed = pack(scenarios)
     s0 = scenarios[0]
@@ -181,10 +181,19 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
         k0 = 0
         while True:
             k1 = min(n, k0 + chunk_steps)
-            driver = run_serial if nb == 1 or threads == 1 else run_batch
-            driver(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist, packed.dsamp,
-                      sim.dt, k0, k1, n, sim.control_every, sim.record_every, method, sim.divergence_bound,
-                      rec_state, rec_aux, status, summ, sim.summary_band, sim.steady_start, *work, active)
+            if nb == 1 or threads == 1:  # on the calling thread: no thread pool to compile or start
+                for b in range(nb):
+                    if status[b, 0] == L.S_OK:
+                        run_one(x[b], held[b], packed.pp[b], packed.mp[b], packed.ci, packed.g[b], packed.ref[b],
+                                packed.dist[b], packed.dsamp, sim.dt, k0, k1, n, sim.control_every,
+                                sim.record_every, method, sim.divergence_bound, rec_state[b], rec_aux[b],
+                                status[b], summ[b], sim.summary_band, sim.steady_start, *(w[b] for w in work),
+                                active)
+            else:
+                run_batch(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist,
+                          packed.dsamp, sim.dt, k0, k1, n, sim.control_every, sim.record_every, method,
+                          sim.divergence_bound, rec_state, rec_aux, status, summ, sim.summary_band,
+                          sim.steady_start, *work, active)
             if progress is not None:
                 progress(k1 / n)
             if k1 >= n or np.all(status[:, 0] != L.S_OK):

@@ -47,22 +47,20 @@ def fill_time_cache(t, hidx, ci, g, ref, dist, dsamp, dc, rc):
     for i in range(ci.shape[0]):
         for j in range(6):
             dc[i, j] = true_disturbance(t, hidx, i, dist, dsamp, j)
-        root = ci[i, L.I_ROOT]
-        if ci[i, L.I_LEADER] < 0:
-            for a in range(3):
+        # one call site with a run-time axis: literal axes would compile one axis_eval each
+        own = ci[i, L.I_LEADER] < 0
+        for a in range(4):
+            if own:
                 p, v, acc = axis_eval(ref, i, a, t)
-                rc[i, a] = p
-                rc[i, 3 + a] = v
-                rc[i, 6 + a] = acc
-            p, v, acc = axis_eval(ref, i, 3, t)
-            rc[i, 9] = p
-            rc[i, 10] = v
-            rc[i, 11] = acc
-        else:
-            pz, vz, az = axis_eval(ref, root, 2, t)
-            rc[i, 2] = pz + g[i, L.G_DZ]
-            rc[i, 5] = vz
-            rc[i, 8] = az
+                k = a if a < 3 else 9
+                rc[i, k] = p
+                rc[i, k + 1 if a == 3 else k + 3] = v
+                rc[i, k + 2 if a == 3 else k + 6] = acc
+            elif a == 2:  # a follower: only the root's altitude plus its offset
+                pz, vz, az = axis_eval(ref, ci[i, L.I_ROOT], a, t)
+                rc[i, 2] = pz + g[i, L.G_DZ]
+                rc[i, 5] = vz
+                rc[i, 8] = az
 
 
 @jit_inline
@@ -415,6 +413,31 @@ def update_all(X, mp, ci, g, dc, rc, held, aux, wk):
         vehicle_update(i, X, mp, ci, g, dc, rc, held, aux, wk)
 
 
+@intrinsic
+def borrow(typingctx, arr):
+    """A view of ``arr`` without a reference count (its meminfo and parent left null).
+
+    Inside numba's parallel loops array slices come this way; a plain loop's slices carry
+    the parent's meminfo, and every view the inlined kernel takes of them then costs an
+    atomic reference-count update (measured: 2.4 against 1.1 us per vehicle-step). Valid
+    while the caller holds ``arr``, as every caller of :func:`run_one` does for the whole call.
+    """
+
+    def codegen(context, builder, signature, args):
+        src = context.make_array(signature.args[0])(context, builder, value=args[0])
+        out = context.make_array(signature.return_type)(context, builder)
+        out.meminfo = cgutils.get_null_value(out.meminfo.type)
+        out.parent = cgutils.get_null_value(out.parent.type)
+        out.nitems = src.nitems
+        out.itemsize = src.itemsize
+        out.data = src.data
+        out.shape = src.shape
+        out.strides = src.strides
+        return out._getvalue()
+
+    return arr(arr), codegen
+
+
 @jit
 def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
             bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, active):
@@ -426,7 +449,18 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
     by the threaded driver carry no reference counts, arrays allocated here would.
     ``active[i]`` is the number of states vehicle i integrates (followers carry the
     formation states, leaders do not).
+
+    Every array argument is first re-viewed through :func:`borrow`, so that the views the
+    inlined pieces take of them carry no reference counts, whether the caller is Python
+    (single runs, one call per run) or :func:`run_batch`'s threads (where numba's own
+    slices are already without them). One compiled function serves both.
     """
+    X, held, pp, mp, ci, g, ref, dist = borrow(X), borrow(held), borrow(pp), borrow(mp), borrow(ci), borrow(g), \
+        borrow(ref), borrow(dist)
+    dsamp, rec_state, rec_aux, status, summ = borrow(dsamp), borrow(rec_state), borrow(rec_aux), borrow(status), \
+        borrow(summ)
+    wk, aux, held_scratch, kk, xs, dc, rc, active = borrow(wk), borrow(aux), borrow(held_scratch), borrow(kk), \
+        borrow(xs), borrow(dc), borrow(rc), borrow(active)
     nv = X.shape[0]
     n_stage = 4 if method == 0 else 1
     n_times = 3 if method == 0 else 1
@@ -489,44 +523,6 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
             return
 
 
-@intrinsic
-def borrow(typingctx, arr):
-    """A view of ``arr`` without a reference count (its meminfo and parent left null).
-
-    Inside numba's parallel loops array slices come this way; a plain loop's slices carry
-    the parent's meminfo, and every view the inlined kernel takes of them then costs an
-    atomic reference-count update (measured: 2.4 against 1.1 us per vehicle-step). Valid
-    while the caller holds ``arr``, as :func:`run_serial` does for the whole call.
-    """
-
-    def codegen(context, builder, signature, args):
-        src = context.make_array(signature.args[0])(context, builder, value=args[0])
-        out = context.make_array(signature.return_type)(context, builder)
-        out.meminfo = cgutils.get_null_value(out.meminfo.type)
-        out.parent = cgutils.get_null_value(out.parent.type)
-        out.nitems = src.nitems
-        out.itemsize = src.itemsize
-        out.data = src.data
-        out.shape = src.shape
-        out.strides = src.strides
-        return out._getvalue()
-
-    return arr(arr), codegen
-
-
-@jit
-def run_serial(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
-               bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, active):
-    """:func:`run_batch` on the calling thread (single runs: no thread pool to compile or start)."""
-    for b in range(X.shape[0]):
-        if status[b, 0] == L.S_OK:
-            run_one(borrow(X[b]), borrow(held[b]), borrow(pp[b]), borrow(mp[b]), borrow(ci), borrow(g[b]),
-                    borrow(ref[b]), borrow(dist[b]), borrow(dsamp), dt, k0, k1, nsteps, ctrl_every, rec_every,
-                    method, bound, borrow(rec_state[b]), borrow(rec_aux[b]), borrow(status[b]), borrow(summ[b]),
-                    band, t_steady, borrow(wk[b]), borrow(aux[b]), borrow(held_scratch[b]), borrow(kk[b]),
-                    borrow(xs[b]), borrow(dc[b]), borrow(rc[b]), borrow(active))
-
-
 def scratch(nb, nv):
     """Per-run scratch arrays for :func:`run_batch` (allocated once per batch, outside the kernel)."""
     return (np.empty((nb, NWK)), np.zeros((nb, nv, L.NA)), np.empty((nb, nv, L.NH)), np.zeros((nb, 4, nv, L.NS)),
@@ -539,7 +535,7 @@ def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl
     """Advance every run of the batch (threads over runs); runs that diverged are left as they are.
 
     Inside the parallel loop numba hands run_one its array slices without reference
-    counts (see :func:`borrow`); single runs go through :func:`run_serial` instead.
+    counts (see :func:`borrow`); single runs call :func:`run_one` from Python.
     """
     for b in prange(X.shape[0]):
         if status[b, 0] == L.S_OK:

@@ -199,15 +199,17 @@ class SimResult:
             import pyarrow.parquet as pq
         except ImportError as exc:  # pragma: no cover - depends on the install
             raise ImportError("Parquet export needs pyarrow: pip install 'formflight[io]'") from exc
-        cols = self.columns()
-        block = np.empty((len(cols), len(self.time)))  # one contiguous row per column: zero-copy into Arrow
-        for k, v in enumerate(cols.values()):
-            block[k] = v
-        table = pa.Table.from_arrays([pa.array(block[k]) for k in range(len(cols))], names=list(cols))
+        arrays, names = [], []
+        for name, col in self.columns().items():
+            col = np.ascontiguousarray(col, dtype=np.float64)
+            # Arrow over the NumPy buffer itself: no copy (pa.array would copy every column)
+            arrays.append(pa.Array.from_buffers(pa.float64(), len(col), [None, pa.py_buffer(col)]))
+            names.append(name)
+        table = pa.Table.from_arrays(arrays, names=names)
         table = table.replace_schema_metadata({"formflight": json.dumps(self._meta())})
         p = Path(path)
         with atomic_path(p) as tmp:
-            pq.write_table(table, tmp, compression="zstd", compression_level=1, use_dictionary=False)
+            pq.write_table(table, tmp, compression="lz4", use_dictionary=False)
         return p
 
     def to_mat(self, path: str | os.PathLike) -> Path:
