@@ -47,6 +47,19 @@ def timed(fn, repeats: int) -> dict:
     return {"median_s": statistics.median(ts), "min_s": min(ts), "max_s": max(ts), "repeats": repeats}
 
 
+def python_speed_index(repeats: int = 5) -> dict:
+    """Seconds for a fixed pure-Python loop (10 million integer additions): a yardstick of this
+    machine's speed at the time of the run, so that runs on different machines can be compared."""
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        acc = 0
+        for k in range(10_000_000):
+            acc += k
+        ts.append(time.perf_counter() - t)
+    return {"median_s": statistics.median(ts), "min_s": min(ts), "max_s": max(ts), "repeats": repeats}
+
+
 def machine() -> dict:
     model = "unknown"
     try:
@@ -256,11 +269,14 @@ def write(results: dict, out: Path) -> None:
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     m = results["machine"]
     f = results["formation"]
+    si0, si1 = results["speed_index_before"], results["speed_index_after"]
     L = ["# formflight benchmarks\n",
          f"Measured by `make bench` on {results['date']}: {m['cpu']}, {m['cores']} cores, Python {m['python']}, "
          f"numba {m['versions']['numba']} ({m['threading_layer']} threading, {m['numba_threads']} threads), "
          f"numpy {m['versions']['numpy']}, scipy {m['versions']['scipy']}, RotorPy {m['versions']['rotorpy']}. "
-         f"All figures below come from this one run; times are medians (min-max in brackets).\n",
+         f"All figures below come from this one run; times are medians (min-max in brackets). Speed index of "
+         f"this machine (a fixed pure-Python loop, see the last section): {si0['median_s']:.2f} s before the "
+         f"run, {si1['median_s']:.2f} s after it.\n",
          "| target | measured | target | met |", "|---|---|---|---|"]
     for row in results["targets"]:
         L.append(f"| {row['what']} | {row['measured']} | {row['target']} | {'yes' if row['met'] else '**no**'} |")
@@ -314,7 +330,33 @@ def write(results: dict, out: Path) -> None:
              "the scalar step. About 1,450 flops at two cores' SIMD peak would allow roughly ten times the "
              "measured rate (speed-notes.md: about 14.6M vehicle-steps/s on two cores); reaching it needs "
              "polynomial pow/sincos inlined and vectorised across runs, which this kernel does not do.\n")
+    L += history(out, results)
     (out / "RESULTS.md").write_text("\n".join(L) + "\n")
+
+
+def history(out: Path, current: dict) -> list[str]:
+    """A table of the key figures of this run and of the earlier runs kept in ``history/``
+    (the machines differ from session to session: the speed index says by how much)."""
+    runs = [("this run", current)]
+    for p in sorted((out / "history").glob("*.json")):
+        runs.append((f"history/{p.name}", json.loads(p.read_text())))
+    L = ["## This run beside earlier ones\n",
+         "The machine changes between sessions. The speed index is the time of a fixed pure-Python loop "
+         "(10 million additions) on that machine during that run; smaller is faster.\n",
+         "| run | date | CPU | speed index (s) | formation (vehicle-steps/s) | 1000-run batch (vehicle-steps/s) "
+         "| vs solve_ivp | cold start (s) | second call (s) |",
+         "|---|---|---|---|---|---|---|---|---|"]
+    for name, r in runs:
+        si = r.get("speed_index_before")
+        b1000 = [x for x in r["batch"]["rows"] if x["runs"] == 1000]
+        cells = [name, r["date"], r["machine"]["cpu"], f"{si['median_s']:.2f}" if si else "not measured",
+                 f"{r['formation']['vehicle_steps_per_s']:,.0f}",
+                 f"{b1000[0]['vehicle_steps_per_s']:,.0f}" if b1000 else "-",
+                 f"{r['reference']['speedup']:,.0f}x", f"{r['cold_start']['cold_no_figures_s']:.1f}",
+                 f"{r['cold_start']['warm_no_figures_s']:.1f}"]
+        L.append("| " + " | ".join(cells) + " |")
+    L.append("")
+    return L
 
 
 def main() -> None:
@@ -322,13 +364,14 @@ def main() -> None:
     ap.add_argument("--out", default=str(HERE))
     ap.add_argument("--quick", action="store_true", help="fewer repeats and sizes (not for the committed results)")
     a = ap.parse_args()
-    res = {"date": time.strftime("%Y-%m-%d"), "machine": machine()}
+    res = {"date": time.strftime("%Y-%m-%d"), "machine": machine(), "speed_index_before": python_speed_index()}
     steps = [("formation", lambda: bench_formation(a.quick)), ("batch", lambda: bench_batch(a.quick)),
              ("reference", lambda: bench_reference(a.quick)), ("rotorpy", lambda: bench_rotorpy(a.quick)),
              ("cold_start", bench_cold_start), ("memory", bench_memory), ("profile", bench_profile)]
     for name, fn in steps:
         print(f"benchmark: {name} ...", file=sys.stderr, flush=True)
         res[name] = fn()
+    res["speed_index_after"] = python_speed_index()
     b1000 = [r for r in res["batch"]["rows"] if r["runs"] == 1000]
     tg = []
     tg.append({"what": "formation run, vehicle-steps/s", "measured": f"{res['formation']['vehicle_steps_per_s']:,.0f}",
