@@ -69,6 +69,21 @@ def test_formation_batched_equals_looped():
     np.testing.assert_allclose(batch[1].state, ff.simulate(s2).state, rtol=0, atol=1e-12)
 
 
+def test_serial_and_threaded_drivers_agree():
+    """The calling-thread path (one compiled call per run) and the threaded batch driver give the same
+    runs, to 1e-12, chunked, with one run diverging half-way (it stays stopped in later chunks)."""
+    base = circle_scenario(t_final=2.0)
+    v = base.vehicles[0]
+    runs = [base, base.replace(vehicles=(v.replace(disturbance=ff.constant(1e7)),))]  # past the 1e6 bound
+    serial = ff.simulate_batch(runs, threads=1, chunk_steps=300)
+    threaded = ff.simulate_batch(runs, chunk_steps=300)
+    assert serial[0].ok and not serial[1].ok
+    for a, b in zip(serial.runs, threaded.runs):
+        assert a.message == b.message
+        np.testing.assert_allclose(a.state, b.state, rtol=0, atol=1e-12, equal_nan=True)
+        np.testing.assert_allclose(a.aux, b.aux, rtol=0, atol=1e-12, equal_nan=True)
+
+
 def test_divergence_names_time_vehicle_and_state():
     """A bound the circle must exceed stops the run with a message naming when, who and what."""
     s = circle_scenario(t_final=2.0).with_sim(divergence_bound=0.5)
