@@ -30,7 +30,10 @@ reproduce: install
 
 bench: install
 	$(PY) -m pip install -q -e '.[bench]' || echo 'RotorPy not installed: its comparison is skipped'
+	test -f .venv-crazyflow/.installed || ($(PYTHON) -m venv .venv-crazyflow && \
+		.venv-crazyflow/bin/pip install -q 'crazyflow==0.4.0' && touch .venv-crazyflow/.installed) \
+		|| echo 'crazyflow not installed: its comparison is skipped'
 	$(PY) benchmarks/run.py --out benchmarks
 
 clean:
-	rm -rf $(VENV) out build src/*.egg-info
+	rm -rf $(VENV) .venv-crazyflow out build src/*.egg-info

@@ -201,6 +201,27 @@ def _cli(args: list[str], env: dict) -> float:
     return time.perf_counter() - t
 
 
+def bench_crazyflow(quick: bool) -> dict:
+    """crazyflow timed in its own environment (``.venv-crazyflow``, made by ``make bench``), and
+    formflight's single run and batch figures beside it (measured in this same run)."""
+    py = Path(os.environ.get("FORMFLIGHT_CRAZYFLOW_PYTHON", HERE.parent / ".venv-crazyflow" / "bin" / "python"))
+    if not py.exists():
+        return {"available": False, "why": f"no crazyflow environment at {py}"}
+    cmd = [str(py), str(HERE / "peer_crazyflow.py")] + (["--quick"] if quick else [])
+    with tempfile.TemporaryDirectory() as cwd:  # MuJoCo writes a log file into its working folder
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+    if proc.returncode != 0:
+        return {"available": False, "why": f"peer_crazyflow.py failed: {proc.stderr.strip().splitlines()[-1:]}"}
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    out["what"] = ("crazyflow's own workload: first-principles dynamics at 500 Hz (float32, its default integrator "
+                   "Euler) under its state controller, hovering; n_worlds worlds of one drone")
+    out["note"] = ("different models and numerics: crazyflow advances a rotor-level model in float32 with one "
+                   "derivative evaluation per step; formflight the paper's closed loop (observers, NSTSTSM, "
+                   "filters) in float64 with RK4, four derivative evaluations per step. The ratio compares "
+                   "vehicle-steps per second, as the issue's target does, not identical work.")
+    return out
+
+
 def bench_cold_start() -> dict:
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
@@ -302,6 +323,20 @@ def write(results: dict, out: Path) -> None:
                  f"{rp['note']}\n")
     else:
         L.append(f"## 4. Against RotorPy\n\nNot measured: {rp['why']} (`pip install -e '.[bench]'`).\n")
+    cf = results.get("crazyflow", {"available": False, "why": "not run"})
+    if cf.get("available"):
+        ours = {r["runs"]: r["vehicle_steps_per_s"] for r in results["batch"]["rows"]}
+        L.append(f"## 4b. Against crazyflow\n\n{cf['what']} (crazyflow {cf['crazyflow']}, JAX {cf['jax']}, "
+                 f"{cf['device']}). formflight: the batch rows of section 2 (same run).\n")
+        L.append("| worlds / runs | crazyflow vehicle-steps/s | first call (s, compile) | formflight vehicle-steps/s "
+                 "| formflight / crazyflow |\n|---|---|---|---|---|")
+        for r in cf["rows"]:
+            mine = ours.get(r["n_worlds"])
+            L.append(f"| {r['n_worlds']} | {r['vehicle_steps_per_s']:,.0f} | {r['first_call_s']:.1f} | "
+                     + (f"{mine:,.0f} | {mine / r['vehicle_steps_per_s']:.2f} |" if mine else "- | - |"))
+        L.append(f"\n{cf['note']}\n")
+    else:
+        L.append(f"## 4b. Against crazyflow\n\nNot measured: {cf['why']}.\n")
     c = results["cold_start"]
     L.append(f"## 5. Start-up\n\n{c['what']}: first call {c['cold_no_figures_s']:.1f} s (compilation included), "
              f"second call {c['warm_no_figures_s']:.1f} s; with the 10 figures (PNG + SVG) "
@@ -367,6 +402,7 @@ def main() -> None:
     res = {"date": time.strftime("%Y-%m-%d"), "machine": machine(), "speed_index_before": python_speed_index()}
     steps = [("formation", lambda: bench_formation(a.quick)), ("batch", lambda: bench_batch(a.quick)),
              ("reference", lambda: bench_reference(a.quick)), ("rotorpy", lambda: bench_rotorpy(a.quick)),
+             ("crazyflow", lambda: bench_crazyflow(a.quick)),
              ("cold_start", bench_cold_start), ("memory", bench_memory), ("profile", bench_profile)]
     for name, fn in steps:
         print(f"benchmark: {name} ...", file=sys.stderr, flush=True)
@@ -381,6 +417,12 @@ def main() -> None:
         tg.append({"what": "1000-run batch, vehicle-steps/s (both cores)", "measured": f"{b1000[0]['vehicle_steps_per_s']:,.0f}",
                    "target": f">= {TARGETS['batch1000_vehicle_steps_per_s']:,}",
                    "met": b1000[0]["vehicle_steps_per_s"] >= TARGETS["batch1000_vehicle_steps_per_s"]})
+    cf = res["crazyflow"]
+    cf1000 = [r for r in cf.get("rows", []) if r["n_worlds"] == 1000]
+    if b1000 and cf1000:
+        ratio = b1000[0]["vehicle_steps_per_s"] / cf1000[0]["vehicle_steps_per_s"]
+        tg.append({"what": "1000-run batch ahead of crazyflow's 1000 worlds (same machine, same run)",
+                   "measured": f"{ratio:.2f}x", "target": "> 1x", "met": ratio > 1.0})
     tg.append({"what": "speed-up over plain Python + solve_ivp", "measured": f"{res['reference']['speedup']:,.0f}x",
                "target": f">= {TARGETS['speedup_vs_reference']}x",
                "met": res["reference"]["speedup"] >= TARGETS["speedup_vs_reference"]})
