@@ -285,8 +285,24 @@ def bench_profile() -> dict:
     return out
 
 
+def archive_previous(out: Path, current: dict) -> None:
+    """Keep the previous ``results.json`` in ``history/`` when it came from another day or machine."""
+    prev_path = out / "results.json"
+    if not prev_path.exists():
+        return
+    prev = json.loads(prev_path.read_text())
+    if (prev.get("date"), prev.get("machine", {}).get("cpu")) == (current["date"], current["machine"]["cpu"]):
+        return
+    slug = "".join(c if c.isalnum() else "-" for c in prev["machine"]["cpu"].lower()).strip("-")
+    dest = out / "history" / f"{prev['date']}-{slug}.json"
+    if not dest.exists():
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        dest.write_text(prev_path.read_text())
+
+
 def write(results: dict, out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
+    archive_previous(out, results)
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     m = results["machine"]
     f = results["formation"]
