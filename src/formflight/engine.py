@@ -164,8 +164,10 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     nb, nv = packed.x0.shape[:2]
     x = packed.x0.copy()
     held = np.zeros((nb, nv, L.NH))
-    rec_state = np.empty((nb, nrec, nv, L.NS))  # the kernel writes every row; rows after a stop -> nan below
-    rec_aux = np.empty((nb, nrec, nv, L.NA))
+    # column-major recordings (run, vehicle, state, time): the kernel writes every sample (samples
+    # after a stop -> nan below); each SimResult sees its run through a (time, vehicle, state) view
+    rec_state = np.empty((nb, nv, L.NS, nrec))
+    rec_aux = np.empty((nb, nv, L.NA, nrec))
     status = np.zeros((nb, 4), dtype=np.int64)
     summ = np.zeros((nb, nv, L.NM))
     summ[:, :, L.M_TOUT:L.M_TOUT + 3] = -1.0
@@ -209,13 +211,13 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
         message, t_div = "ok", None
         if code != L.S_OK:
             last = (int(st[1]) - 1) // sim.record_every  # the last row recorded before the failed step
-            rec_state[b, last + 1:] = np.nan
-            rec_aux[b, last + 1:] = np.nan
+            rec_state[b, :, :, last + 1:] = np.nan
+            rec_aux[b, :, :, last + 1:] = np.nan
             t_div = float(st[1] * sim.dt)
             message = (f"{STATUS_TEXT[code]} at t = {t_div:.6g} s (step {int(st[1])}, dt = {sim.dt:g} s): "
                        f"vehicle {s.vehicles[int(st[2])].name!r}, state {STATE_NAMES[int(st[3])]}")
-        runs.append(SimResult(time=time, vehicles=tuple(v.name for v in s.vehicles), state=rec_state[b],
-                              aux=rec_aux[b], config=resolved_config(s), seed=s.seed,
+        runs.append(SimResult(time=time, vehicles=tuple(v.name for v in s.vehicles), state=rec_state[b].transpose(2, 0, 1),
+                              aux=rec_aux[b].transpose(2, 0, 1), config=resolved_config(s), seed=s.seed,
                               status="ok" if code == L.S_OK else STATUS_TEXT[code], message=message,
                               arm_lengths=packed.pp[b, :, L.P_L].copy(), diverged_at=t_div,
                               summary=_summary(s, summ[b], t_div)))

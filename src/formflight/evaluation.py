@@ -70,6 +70,8 @@ def vehicle_metrics(res: SimResult, vehicle: str, analysis: dict[str, Any]) -> d
     """Every figure of merit of one vehicle (see the README's metrics.json schema)."""
     t = res.time
     ok = np.isfinite(res.state[:, res.vehicles.index(vehicle), 0])
+    if ok.all():
+        ok = slice(None)  # a view: no copy of every signal when nothing diverged
     t = t[ok]
     sig = lambda name: res.signal(name, vehicle)[ok]  # noqa: E731
     band, rel = analysis["band"], analysis["relative_band"]

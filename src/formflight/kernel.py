@@ -348,6 +348,15 @@ def copy2(src, dst):
             dst[i, j] = src[i, j]
 
 
+@jit_inline
+def record_columns(src, dst, ir):
+    """``dst[:, :, ir] = src``: the recordings are column-major, (V, width, n), so each recorded
+    signal is one contiguous series (exports and metrics read them without copying)."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j, ir] = src[i, j]
+
+
 @jit
 def summarise(t, X, aux, summ, band, t_steady):
     """Update the online summary (:data:`formflight.layout.M_TOUT` ...) after a controller update."""
@@ -492,8 +501,8 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
                         aux[i, L.A_ATTCMD] = held[i, L.H_ATTCMD]
                         aux[i, L.A_ATTCMD + 1] = held[i, L.H_ATTCMD + 1]
                 ir = k // rec_every
-                copy2(X, rec_state[ir])
-                copy2(aux, rec_aux[ir])
+                record_columns(X, rec_state, ir)
+                record_columns(aux, rec_aux, ir)
         if k == nsteps:
             break
         for st in range(n_stage):

@@ -75,9 +75,10 @@ class SimResult:
     vehicles : tuple of str
         Vehicle names, in the order of the vehicle axis.
     state : ndarray (n, V, NS)
-        Closed-loop state (:mod:`formflight.layout`).
+        Closed-loop state (:mod:`formflight.layout`). From the engine, a view of a
+        column-major (V, NS, n) block, so that ``state[:, i, k]`` is contiguous.
     aux : ndarray (n, V, NA)
-        Controller outputs and references at the recording times.
+        Controller outputs and references at the recording times (the same layout).
     config : dict
         The full resolved configuration (JSON-ready) that produced the run.
     seed : int
