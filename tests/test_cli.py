@@ -169,3 +169,30 @@ def test_json_outputs_write_never_as_null(tmp_path):
 
     dump_json(tmp_path / "c.json", {"measured": {"f1": float("inf"), "f2": np.float64(0.5)}, "x": [float("nan"), 1]})
     assert json.loads((tmp_path / "c.json").read_text()) == {"measured": {"f1": None, "f2": 0.5}, "x": [None, 1]}
+
+
+def test_compile_notice_speaks_for_the_drivers_only():
+    """A kernel compilation (numba's "numba:compile" event, sent on cache misses only) gives one line
+    before and one after; helpers compiled inside it, and other functions, stay silent."""
+    from numba.core import event as ev
+
+    from formflight import kernel
+    from formflight._jit import announce_compilation
+
+    lines: list[str] = []
+
+    def send(status, dispatcher):
+        ev.broadcast(ev.Event("numba:compile", status, data={"dispatcher": dispatcher, "args": (),
+                                                             "return_type": None}))
+
+    with announce_compilation(lines.append):
+        send(ev.EventStatus.START, kernel.run_one)
+        send(ev.EventStatus.START, kernel.summarise)  # a helper, compiled while run_one compiles
+        send(ev.EventStatus.END, kernel.summarise)
+        send(ev.EventStatus.END, kernel.run_one)
+        send(ev.EventStatus.START, kernel.locate_divergence)  # alone: not a driver
+        send(ev.EventStatus.END, kernel.locate_divergence)
+    send(ev.EventStatus.START, kernel.run_one)  # after the context: nothing listens
+    assert len(lines) == 2, lines
+    assert "compiling the simulation kernel (run_one)" in lines[0]
+    assert lines[1].startswith("formflight: kernel compiled in ")

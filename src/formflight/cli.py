@@ -41,6 +41,16 @@ def _guard(fn):
     return wrapper
 
 
+def _to_stderr(line: str) -> None:
+    click.echo(line, err=True)
+
+
+def announce_compilation(echo):
+    from ._jit import announce_compilation as announce
+
+    return announce(echo)
+
+
 def _overrides(dt: float | None, t_final: float | None, sets: tuple[str, ...]) -> dict:
     from .scenario_file import parse_value
 
@@ -126,18 +136,19 @@ def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, fig
     check_writable(out)
     n = sf.scenario.sim.n_steps * len(sf.scenario.vehicles) * max(1, len(sf.compare))
     t0 = time.perf_counter()
-    if n >= PROGRESS_MIN_VEHICLE_STEPS:
-        with click.progressbar(length=1000, label=f"{sf.name}", file=sys.stderr) as bar:
-            done = [0]
+    with announce_compilation(_to_stderr):
+        if n >= PROGRESS_MIN_VEHICLE_STEPS:
+            with click.progressbar(length=1000, label=f"{sf.name}", file=sys.stderr) as bar:
+                done = [0]
 
-            def prog(x: float) -> None:
-                k = int(1000 * x)
-                bar.update(k - done[0])
-                done[0] = k
+                def prog(x: float) -> None:
+                    k = int(1000 * x)
+                    bar.update(k - done[0])
+                    done[0] = k
 
-            study = run_study(sf, rule, progress=prog)
-    else:
-        study = run_study(sf, rule)
+                study = run_study(sf, rule, progress=prog)
+        else:
+            study = run_study(sf, rule)
     written = write_run(study, sf, out, figures=not no_figures, mat=mat, fmt=fmt, export_every=export_every)
     bad = [r for r in study.results.values() if not r.ok]
     click.echo(f"{sf.name}: {len(study.results)} run(s) in {time.perf_counter() - t0:.2f} s, "
@@ -165,7 +176,8 @@ def reproduce(out: Path, sensitivity: bool, figure_formats) -> None:
 
     check_writable(out)
     t0 = time.perf_counter()
-    claims, diverged = do(out, sensitivity=sensitivity, log=lambda m: click.echo(m, err=True))
+    with announce_compilation(_to_stderr):
+        claims, diverged = do(out, sensitivity=sensitivity, log=_to_stderr)
     counts = {k: sum(c["verdict"] == k for c in claims) for k in ("holds", "partly", "fails")}
     click.echo(f"reproduced in {time.perf_counter() - t0:.1f} s: {counts['holds']} claims hold, "
                f"{counts['partly']} partly, {counts['fails']} fail; report in {out / 'REPORT.md'}")
@@ -176,11 +188,12 @@ def reproduce(out: Path, sensitivity: bool, figure_formats) -> None:
 @main.command()
 @_guard
 def warmup() -> None:
-    """Compile the simulation kernel into numba's cache now (about 15 s once; later runs start in about 1 s)."""
+    """Compile the simulation kernel into numba's cache now (10-30 s once; later runs start in 1-5 s)."""
     from . import engine, scenario_file
 
     t0 = time.perf_counter()
     sf = scenario_file.load("paper-formation", {"sim.t_final": 0.01, "sim.dt": 1e-3})
+    # (no announce_compilation here: compiling is what warmup is for, and it reports its time)
     engine.simulate(sf.scenario)  # the single-run driver
     engine.simulate_batch([sf.scenario, sf.scenario])  # the threaded batch driver
     click.echo(f"kernel ready in {time.perf_counter() - t0:.1f} s")
