@@ -50,19 +50,24 @@ class CompileNotice(numba.core.event.Listener):
         self.current = None
         self.t0 = 0.0
 
-    def _is_driver(self, event) -> bool:
-        fn = event.data["dispatcher"].py_func
-        return fn.__module__ == "formflight.kernel" and fn.__name__ in self.DRIVERS
+    @staticmethod
+    def _dispatcher(event):
+        return (event.data or {}).get("dispatcher") if isinstance(event.data, dict) else None
+
+    def _is_driver(self, dispatcher) -> bool:
+        fn = getattr(dispatcher, "py_func", None)
+        return getattr(fn, "__module__", None) == "formflight.kernel" and getattr(fn, "__name__", None) in self.DRIVERS
 
     def on_start(self, event) -> None:
-        if self.current is None and self._is_driver(event):
-            self.current = event.data["dispatcher"]
+        d = self._dispatcher(event)
+        if self.current is None and self._is_driver(d):
+            self.current = d
             self.t0 = time.perf_counter()
             self.echo(f"formflight: compiling the simulation kernel ({self.current.py_func.__name__}) into numba's "
                       "cache: once per install or update, 10-30 s on a 2-core machine ...")
 
     def on_end(self, event) -> None:
-        if self.current is not None and event.data["dispatcher"] is self.current:
+        if self.current is not None and self._dispatcher(event) is self.current:
             self.echo(f"formflight: kernel compiled in {time.perf_counter() - self.t0:.1f} s (cached from now on)")
             self.current = None
 
