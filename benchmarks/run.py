@@ -247,12 +247,21 @@ def bench_profile() -> dict:
     """Where a step goes: RK4 every step vs controller every 10 steps vs Euler, and libm call costs."""
     import numba
 
+    # The three variants interleaved, seven rounds, the minimum of each: the differences between
+    # them are the profile, and on a machine whose speed drifts the minimum is the stable figure.
     out = {}
-    for label, ov in (("rk4", {}), ("rk4_control_every_10", {"control_every": 10}), ("euler", {"integrator": "euler"})):
-        s = circle_nststsm().with_sim(record_every=20000, **ov)
+    variants = {label: circle_nststsm().with_sim(record_every=20000, **ov) for label, ov in
+                (("rk4", {}), ("rk4_control_every_10", {"control_every": 10}), ("euler", {"integrator": "euler"}))}
+    best = {}
+    for s in variants.values():
         ff.simulate(s)
-        t = timed(lambda s=s: ff.simulate(s), 5)
-        out[label + "_ns_per_step"] = t["median_s"] / s.sim.n_steps * 1e9
+    for _ in range(7):
+        for label, s in variants.items():
+            t = time.perf_counter()
+            ff.simulate(s)
+            best[label] = min(best.get(label, math.inf), time.perf_counter() - t)
+    for label, s in variants.items():
+        out[label + "_ns_per_step"] = best[label] / s.sim.n_steps * 1e9
 
     @numba.njit
     def powloop(n):
@@ -269,12 +278,15 @@ def bench_profile() -> dict:
             acc += math.sin(x) + math.cos(x)
         return acc
 
-    n = 5_000_000
+    n = 2_000_000
     for name, fn in (("pow", powloop), ("sincos", sincosloop)):
         fn(10)
-        t = time.perf_counter()
-        fn(n)
-        out[f"{name}_ns"] = (time.perf_counter() - t) / n * 1e9
+        ts = []
+        for _ in range(5):
+            t = time.perf_counter()
+            fn(n)
+            ts.append(time.perf_counter() - t)
+        out[f"{name}_ns"] = min(ts) / n * 1e9
     update = (out["rk4_ns_per_step"] - out["rk4_control_every_10_ns_per_step"]) / 0.9
     stage = (out["rk4_ns_per_step"] - out["euler_ns_per_step"]) / 3
     # transcendental calls per vehicle-step of the NSTSTSM loop, counted from the kernel
@@ -362,7 +374,8 @@ def write(results: dict, out: Path) -> None:
     L.append(f"## 6. Memory\n\n{mem['what']}: {mem['peak_rss_mb']:.0f} MB.\n")
     p = results["profile"]
     L.append("## Profile of one vehicle-step\n")
-    L.append(f"- NSTSTSM circle, RK4, dt = 1e-3: {p['rk4_ns_per_step']:.0f} ns per vehicle-step; with the controller "
+    L.append(f"- NSTSTSM circle, RK4, dt = 1e-3 (minimum of 7 interleaved runs of each variant): "
+             f"{p['rk4_ns_per_step']:.0f} ns per vehicle-step; with the controller "
              f"every 10 steps {p['rk4_control_every_10_ns_per_step']:.0f} ns; Euler {p['euler_ns_per_step']:.0f} ns.")
     L.append(f"- So one controller update (position law, (4), attitude law, time cache) costs about "
              f"{p['controller_update_ns']:.0f} ns and one derivative evaluation (plant, six observer channels, "
