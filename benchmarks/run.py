@@ -247,22 +247,6 @@ def bench_profile() -> dict:
     """Where a step goes: RK4 every step vs controller every 10 steps vs Euler, and libm call costs."""
     import numba
 
-    # The three variants interleaved, seven rounds, the minimum of each: the differences between
-    # them are the profile, and on a machine whose speed drifts the minimum is the stable figure.
-    out = {}
-    variants = {label: circle_nststsm().with_sim(record_every=20000, **ov) for label, ov in
-                (("rk4", {}), ("rk4_control_every_10", {"control_every": 10}), ("euler", {"integrator": "euler"}))}
-    best = {}
-    for s in variants.values():
-        ff.simulate(s)
-    for _ in range(7):
-        for label, s in variants.items():
-            t = time.perf_counter()
-            ff.simulate(s)
-            best[label] = min(best.get(label, math.inf), time.perf_counter() - t)
-    for label, s in variants.items():
-        out[label + "_ns_per_step"] = best[label] / s.sim.n_steps * 1e9
-
     @numba.njit
     def powloop(n):
         acc = 0.0
@@ -278,15 +262,27 @@ def bench_profile() -> dict:
             acc += math.sin(x) + math.cos(x)
         return acc
 
-    n = 2_000_000
-    for name, fn in (("pow", powloop), ("sincos", sincosloop)):
-        fn(10)
-        ts = []
-        for _ in range(5):
+    # The three variants and the two libm loops interleaved, seven rounds, the minimum of each:
+    # the differences between the variants are the profile, and on a machine whose speed drifts
+    # the minimum over interleaved rounds is the figure that stays comparable.
+    out = {}
+    n_libm = 1_000_000
+    variants = {label: circle_nststsm().with_sim(record_every=20000, **ov) for label, ov in
+                (("rk4", {}), ("rk4_control_every_10", {"control_every": 10}), ("euler", {"integrator": "euler"}))}
+    jobs = {**{label: (lambda s=s: ff.simulate(s)) for label, s in variants.items()},
+            "pow": lambda: powloop(n_libm), "sincos": lambda: sincosloop(n_libm)}
+    for job in jobs.values():
+        job()  # compile / warm up
+    best: dict[str, float] = {}
+    for _ in range(7):
+        for label, job in jobs.items():
             t = time.perf_counter()
-            fn(n)
-            ts.append(time.perf_counter() - t)
-        out[f"{name}_ns"] = min(ts) / n * 1e9
+            job()
+            best[label] = min(best.get(label, math.inf), time.perf_counter() - t)
+    for label, s in variants.items():
+        out[label + "_ns_per_step"] = best[label] / s.sim.n_steps * 1e9
+    out["pow_ns"] = best["pow"] / n_libm * 1e9
+    out["sincos_ns"] = best["sincos"] / n_libm * 1e9
     update = (out["rk4_ns_per_step"] - out["rk4_control_every_10_ns_per_step"]) / 0.9
     stage = (out["rk4_ns_per_step"] - out["euler_ns_per_step"]) / 3
     # transcendental calls per vehicle-step of the NSTSTSM loop, counted from the kernel
