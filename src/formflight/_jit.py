@@ -52,7 +52,7 @@ class CompileNotice(numba.core.event.Listener):
 
     @staticmethod
     def _dispatcher(event):
-        return (event.data or {}).get("dispatcher") if isinstance(event.data, dict) else None
+        return event.data.get("dispatcher") if isinstance(event.data, dict) else None
 
     def _is_driver(self, dispatcher) -> bool:
         fn = getattr(dispatcher, "py_func", None)

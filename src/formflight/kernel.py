@@ -49,18 +49,15 @@ def fill_time_cache(t, hidx, ci, g, ref, dist, dsamp, dc, rc):
             dc[i, j] = true_disturbance(t, hidx, i, dist, dsamp, j)
         # one call site with a run-time axis: literal axes would compile one axis_eval each
         own = ci[i, L.I_LEADER] < 0
+        src = i if own else ci[i, L.I_ROOT]  # a follower: only the root's altitude, plus its offset
+        dz = 0.0 if own else g[i, L.G_DZ]
         for a in range(4):
-            if own:
-                p, v, acc = axis_eval(ref, i, a, t)
-                k = a if a < 3 else 9
-                rc[i, k] = p
-                rc[i, k + 1 if a == 3 else k + 3] = v
-                rc[i, k + 2 if a == 3 else k + 6] = acc
-            elif a == 2:  # a follower: only the root's altitude plus its offset
-                pz, vz, az = axis_eval(ref, ci[i, L.I_ROOT], a, t)
-                rc[i, 2] = pz + g[i, L.G_DZ]
-                rc[i, 5] = vz
-                rc[i, 8] = az
+            if own or a == 2:
+                p, v, acc = axis_eval(ref, src, a, t)
+                k, stride = (a, 3) if a < 3 else (9, 1)  # slots of value, rate, acceleration
+                rc[i, k] = p + dz
+                rc[i, k + stride] = v
+                rc[i, k + 2 * stride] = acc
 
 
 @jit_inline
