@@ -84,6 +84,31 @@ def test_serial_and_threaded_drivers_agree():
         np.testing.assert_allclose(a.aux, b.aux, rtol=0, atol=1e-12, equal_nan=True)
 
 
+def test_chunking_changes_no_bit():
+    """Where the kernel calls split a run (progress chunks, the first-touch split of long recordings)
+    changes nothing: bit-identical states and recordings (exact equality, no tolerance)."""
+    s = formation_scenario(t_final=2.0)
+    whole = ff.simulate_batch([s], chunk_steps=s.sim.n_steps)[0]
+    for chunk in (1, 7, 500):
+        split = ff.simulate_batch([s], chunk_steps=chunk)[0]
+        assert np.array_equal(split.state, whole.state) and np.array_equal(split.aux, whole.aux)
+
+
+def test_first_touch_thread_leaves_the_recordings_as_they_were(monkeypatch):
+    """With the recordings' later pages first touched by a second thread (forced on for a short run),
+    every recorded value is the kernel's: identical to the run without it, no NaN left behind."""
+    from formflight import engine
+
+    s = circle_scenario(t_final=2.0)
+    monkeypatch.setattr(engine, "FIRST_TOUCH_MIN_BYTES", 1 << 62)
+    plain = ff.simulate(s)
+    monkeypatch.setattr(engine, "FIRST_TOUCH_MIN_BYTES", 0)
+    monkeypatch.setattr(engine.os, "cpu_count", lambda: 2)
+    touched = ff.simulate(s)
+    assert not np.isnan(touched.state).any() and not np.isnan(touched.aux).any()
+    assert np.array_equal(touched.state, plain.state) and np.array_equal(touched.aux, plain.aux)
+
+
 def test_divergence_names_time_vehicle_and_state():
     """A bound the circle must exceed stops the run with a message naming when, who and what."""
     s = circle_scenario(t_final=2.0).with_sim(divergence_bound=0.5)

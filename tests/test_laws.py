@@ -8,7 +8,13 @@ from hypothesis import strategies as st
 
 import formflight as ff
 from formflight import layout as L
-from formflight.controllers import integrator_rate, law_term
+from formflight.controllers import (
+    int_power,
+    integrator_rate,
+    integrator_rate_of_errors,
+    law_term,
+    sliding_variable,
+)
 from formflight.dynamics import plant_rhs
 from formflight.engine import pack
 from formflight.kernel import fill_time_cache, vehicle_derivative
@@ -49,17 +55,36 @@ def test_fntsm_law_is_the_reaching_law(e1, e2):
     assert abs(sdot - want) <= 1e-9 * (1 + abs(want))
 
 
-@settings(max_examples=200, deadline=None)
-@example(e1=1.548188625301319e-201, e2=-7.897814872064006e-174)
-@given(e1=err, e2=err)
-def test_integrator_shortcut_keeps_the_sign(e1, e2):
-    """The kernel's sign shortcut: with e1, e2 of one sign, sign(e1 + e2) = sign(e1 + sig^(7/5)(e2)/beta).
+@settings(max_examples=300, deadline=None)
+@given(x=st.floats(1e-15, 1e15), n=st.integers(1, 15))
+def test_int_power_is_the_power(x, n):
+    """int_power (products of squarings) equals x**n to 16 ulp (at most 6 rounded products)."""
+    assert abs(int_power(x, float(n)) - x**n) <= 16 * 2.2e-16 * x**n
 
-    (A first version tested ``e1 * e2 >= 0``, which a product underflowing to -0.0 let through.)
+
+magnitudes = st.one_of(st.floats(-2.0, 2.0), st.floats(-1e-150, 1e-150), st.floats(-50.0, 50.0))
+
+
+@settings(max_examples=400, deadline=None)
+@example(e1=1.548188625301319e-201, e2=-7.897814872064006e-174, tie=0.0, kind=L.K_NSTSTSM, bs=0.0)
+@example(e1=0.0, e2=-0.0, tie=0.0, kind=L.K_NSTSTSM, bs=0.0)
+@given(e1=magnitudes, e2=magnitudes, tie=st.sampled_from([0.0, 1e-15, -1e-15, 1e-12, -1e-12, 1e-11, -1e-11, 1e-9, -1e-9, 1e-6]),
+       kind=st.sampled_from([L.K_NSTSTSM, L.K_STSM, L.K_FNTSM, L.K_TSM]), bs=st.sampled_from([0.0, 1e-4]))
+def test_integrator_rate_of_errors_is_exactly_the_full_evaluation(e1, e2, tie, kind, bs):
+    """The kernel's z' shortcuts (sign of s from bounds on |e2|^(p/q), no power) return exactly
+    ``-k2 sign(s)`` of the full evaluation, for every law, with and without a band.
+
+    ``tie`` moves e1 to within a relative 1e-15 ... 1e-6 of the surface (opposite signs, s near 0),
+    where the margins (1e-12, 1e-10 on q-th powers) must hand over to the full evaluation. Exact equality: a sign.
+    (A first version of the same-sign shortcut tested ``e1 * e2 >= 0``, which a product
+    underflowing to -0.0 let through: the first example.)
     """
-    if (e1 >= 0 and e2 >= 0) or (e1 <= 0 and e2 <= 0):
-        s_full = e1 + sig(e2, 7 / 5) / 5.0
-        assert integrator_rate(L.K_NSTSTSM, e1 + e2, 1.0, 0.0) == integrator_rate(L.K_NSTSTSM, s_full, 1.0, 0.0)
+    beta, k2, p, q, a, g1 = 5.0, 1.3, 7, 5, 0.25, 1.5
+    pq = p / q
+    if tie != 0.0:
+        e1 = -sig(e2, pq) / beta * (1.0 + tie)
+    full = integrator_rate(kind, sliding_variable(kind, e1, e2, beta, pq, a, g1), k2, bs)
+    assert integrator_rate_of_errors(kind, e1, e2, beta, k2, pq, float(p), float(q), a, g1, bs) == full
 
 
 @settings(max_examples=300, deadline=None)

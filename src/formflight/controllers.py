@@ -37,7 +37,7 @@ from typing import Protocol, Union
 import numpy as np
 
 from . import layout as L
-from ._jit import jit
+from ._jit import jit, jit_inline
 from .errors import ConfigError, closest
 from .mathfn import sig, sig_band, sign_band, st_term
 from .observers import ObserverGains
@@ -132,6 +132,63 @@ def integrator_rate(kind, s, k2, bs):
     if kind == L.K_NSTSTSM or kind == L.K_STSM:
         return -k2 * sign_band(s, bs)
     return 0.0
+
+
+#: Magnitudes within which ``x^p`` (p <= :data:`MAX_INT_POWER`) stays a normal float.
+INT_POWER_RANGE = (1e-15, 1e15)
+MAX_INT_POWER = 15
+
+
+@jit_inline
+def int_power(x, n):
+    """``x^n`` for an integer-valued float ``1 <= n <= 15`` (:data:`MAX_INT_POWER`): the
+    product of the squarings ``x, x^2, x^4, x^8`` that n's bits select, without a loop
+    (a few ulp; no libm call)."""
+    m = int(n)
+    x2 = x * x
+    x4 = x2 * x2
+    x8 = x4 * x4
+    f1 = x if m & 1 else 1.0
+    f2 = x2 if m & 2 else 1.0
+    f4 = x4 if m & 4 else 1.0
+    f8 = x8 if m & 8 else 1.0
+    return (f1 * f2) * (f4 * f8)
+
+
+@jit_inline
+def integrator_rate_of_errors(kind, e1, e2, c, k2, pq, p, q, a, g1, bs):
+    """``z' = -k2 sign(s(e1, e2))`` of (34) from the errors, with no fractional power where the
+    sign is certain.
+
+    Equal to ``integrator_rate(kind, sliding_variable(kind, e1, e2, ...), k2, bs)`` exactly.
+    FNTSM and TSM have no integrator (0 without evaluating s). For NSTSTSM without a band on
+    s, ``s = e1 + sig^(p/q)(e2)/beta`` and only its sign matters: ``sign(e1)`` where
+    ``beta |e1| > |e2|^(p/q)``, else ``sign(e2)`` (when e1 and e2 have one sign, both are
+    that sign). The comparison is made between the integer powers ``(beta |e1|)^q`` and
+    ``|e2|^p`` (p, q the odd integers of the law, ``p <=`` :data:`MAX_INT_POWER`, magnitudes
+    in :data:`INT_POWER_RANGE`), which need a few multiplications instead of a ``pow``.
+
+    The comparison has a relative margin of 1e-10 on the q-th powers (about 2e-11 on
+    ``beta |e1|``), far above the rounding of s (a few ulp, plus ``|ln|e2|| * 2e-16`` from
+    p/q itself being rounded, under 1e-14 in the range). The floating-point sum ``e1 + q`` of
+    opposite-signed terms has the sign of the larger magnitude, so the shortcut returns the
+    very value of the full evaluation, which is taken only inside the margin, outside the
+    range, or for other laws or a band on s. (The kernel's first shortcut, ``sign(e1 + e2)``
+    for errors of one sign, also took ``|e2|`` so small that ``|e2|^(p/q)/beta`` underflows
+    to 0, where for ``e1 = 0`` the full s is 0: found by the property test.)
+    """
+    if kind != L.K_NSTSTSM and kind != L.K_STSM:
+        return 0.0
+    if kind == L.K_NSTSTSM and bs == 0.0 and 0.0 < q < p <= MAX_INT_POWER:
+        lo, hi = INT_POWER_RANGE
+        ae2 = abs(e2)
+        ce = c * abs(e1)
+        if lo < ae2 < hi and lo < ce < hi:
+            cq = int_power(ce, q)
+            ap = int_power(ae2, p)
+            if abs(cq - ap) > 1e-10 * ap:  # e1, e2 are nonzero here: copysign is sign, without branches
+                return -k2 * math.copysign(1.0, e1 if cq > ap else e2)
+    return integrator_rate(kind, sliding_variable(kind, e1, e2, c, pq, a, g1), k2, bs)
 
 
 # --------------------------------------------------------------------------- gains
@@ -301,6 +358,7 @@ class ControllerConfig:
         row[L.G_K2:L.G_K2 + 6] = k2
         row[L.G_K3:L.G_K3 + 6] = k3
         row[L.G_PQ] = pq
+        row[L.G_P], row[L.G_Q] = (g.p1, g.q1) if isinstance(g, NSTSTSMGains) else (0.0, 0.0)
         row[L.G_A] = a
         row[L.G_G1] = g1
         row[L.G_R] = r

@@ -8,6 +8,7 @@ differ) together on a batch axis, threads over runs.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -137,6 +138,37 @@ def _sample_functions(scenarios: Sequence[Scenario]) -> np.ndarray:
     return out
 
 
+#: Recordings larger than this (bytes) are first touched by a second thread (see :class:`_FirstTouch`).
+FIRST_TOUCH_MIN_BYTES = 32 * 2**20
+
+
+class _FirstTouch:
+    """Touch the pages of the recordings' later records in a second thread while the kernel
+    computes the first quarter of the run on the calling thread.
+
+    A fresh recording is backed by memory only when first written; on this project's
+    machines that costs 0.3-1.6 ms per MB (a 180 MB formation recording: 50-400 ms, up
+    to a third of the run). Here it overlaps the computation. The thread writes NaN to
+    one value per 4 KiB of records ``r0`` onwards only; the kernel's first chunk writes
+    records before ``r0`` only, and the thread is joined before any later chunk runs, so
+    the two never write the same value. numpy releases the GIL for the assignment.
+    """
+
+    def __init__(self, arrays: tuple[np.ndarray, ...], r0: int) -> None:
+        import threading
+
+        self.r0 = r0
+        self.thread = threading.Thread(target=self._touch, args=(arrays,), daemon=True)
+        self.thread.start()
+
+    def _touch(self, arrays: tuple[np.ndarray, ...]) -> None:
+        for a in arrays:
+            a[..., self.r0::512] = np.nan
+
+    def join(self) -> None:
+        self.thread.join()
+
+
 def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float], None] | None = None,
                    chunk_steps: int | None = None, threads: int | None = None) -> BatchResult:
     """Run scenarios of one shape together and return one :class:`SimResult` per scenario.
@@ -174,8 +206,14 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     method = 0 if sim.integrator is Integrator.RK4 else 1
     if chunk_steps is None:
         chunk_steps = max(1, n // 50) if progress is not None else n
-    work = scratch(nb, nv)
+    work = scratch(nb, nv, nrec)
     active = np.where(packed.ci[:, L.I_LEADER] >= 0, L.NS, L.POSE).astype(np.int64)
+    calling_thread = nb == 1 or threads == 1  # no thread pool to compile or start
+    touch = None
+    k_touch = n // 4  # the first chunk ends here when a second thread touches the later records
+    if (calling_thread and (os.cpu_count() or 1) > 1 and k_touch > 0
+            and rec_state.nbytes + rec_aux.nbytes > FIRST_TOUCH_MIN_BYTES):
+        touch = _FirstTouch((rec_state, rec_aux), -(-k_touch // sim.record_every))
     saved_threads = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
@@ -183,7 +221,13 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
         k0 = 0
         while True:
             k1 = min(n, k0 + chunk_steps)
-            if nb == 1 or threads == 1:  # on the calling thread: no thread pool to compile or start
+            if touch is not None:
+                if k0 < k_touch:
+                    k1 = min(k1, k_touch)  # records from touch.r0 on belong to later chunks
+                else:
+                    touch.join()
+                    touch = None
+            if calling_thread:
                 for b in range(nb):
                     if status[b, 0] == L.S_OK:
                         run_one(x[b], held[b], packed.pp[b], packed.mp[b], packed.ci, packed.g[b], packed.ref[b],
@@ -202,6 +246,8 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
                 break
             k0 = k1
     finally:
+        if touch is not None:
+            touch.join()
         numba.set_num_threads(saved_threads)
     time = np.arange(nrec) * sim.dt * sim.record_every
     runs = []

@@ -24,7 +24,7 @@ from numba.extending import intrinsic
 
 from . import layout as L
 from ._jit import jit, jit_inline, jit_parallel
-from .controllers import integrator_rate, law_term, sliding_variable
+from .controllers import integrator_rate_of_errors, law_term
 from .disturbances import disturbance_eval
 from .dynamics import attitude_from_virtual, drift, input_acceleration, input_gain, thrust_direction
 from .formation import formation_integrator_rate, formation_law, relative_position
@@ -288,14 +288,8 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
         else:
             e1 = x[5] - r[9]
             e2 = x[11] - r[10]
-        same_sign = (e1 >= 0.0 and e2 >= 0.0) or (e1 <= 0.0 and e2 <= 0.0)
-        if kind == L.K_NSTSTSM and gi[L.G_BS + j] == 0.0 and same_sign:
-            # s = e1 + sig^(p1/q1)(e2)/beta: with e1, e2 of one sign, sign(s) = sign(e1 + e2) exactly,
-            # and z' = -k2 sign(s) needs nothing more (no power to evaluate)
-            s = e1 + e2
-        else:
-            s = sliding_variable(kind, e1, e2, gi[L.G_SURF + j], pq, gi[L.G_A], gi[L.G_G1])
-        dx[L.ZI + j] = integrator_rate(kind, s, gi[L.G_K2 + j], gi[L.G_BS + j])
+        dx[L.ZI + j] = integrator_rate_of_errors(kind, e1, e2, gi[L.G_SURF + j], gi[L.G_K2 + j], pq, gi[L.G_P],
+                                                 gi[L.G_Q], gi[L.G_A], gi[L.G_G1], gi[L.G_BS + j])
     # attitude command filter
     wn = gi[L.G_FWN]
     zt = gi[L.G_FZ]
@@ -346,12 +340,20 @@ def copy2(src, dst):
 
 
 @jit_inline
-def record_columns(src, dst, ir):
-    """``dst[:, :, ir] = src``: the recordings are column-major, (V, width, n), so each recorded
-    signal is one contiguous series (exports and metrics read them without copying)."""
-    for i in range(src.shape[0]):
-        for j in range(src.shape[1]):
-            dst[i, j, ir] = src[i, j]
+def flush_records(stage, dst, ir0, n):
+    """``dst[:, :, ir0 + r] = stage[r]`` for the ``n`` staged records ``r < n``.
+
+    The recordings are column-major, (V, width, time), so each recorded signal is one
+    contiguous series (exports and metrics read them without copying). Writing one
+    record straight into them touches a cache line and a page per signal (about 140 a
+    step): measured, full recording cost 40% of the 50 s formation run. Records are
+    staged row-major in a small block and written out a block at a time, ``n``
+    contiguous values per signal.
+    """
+    for i in range(dst.shape[0]):
+        for j in range(dst.shape[1]):
+            for r in range(n):
+                dst[i, j, ir0 + r] = stage[r, i, j]
 
 
 @jit
@@ -446,7 +448,8 @@ def borrow(typingctx, arr):
 
 @jit
 def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
-            bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, active):
+            bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, stage_state,
+            stage_aux, active):
     """Advance one run from global step k0 to k1 (records at multiples of rec_every, k1 included if final).
 
     Each inlined piece (time cache, controller update, derivative) has a single call site,
@@ -467,17 +470,22 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
         borrow(summ)
     wk, aux, held_scratch, kk, xs, dc, rc, active = borrow(wk), borrow(aux), borrow(held_scratch), borrow(kk), \
         borrow(xs), borrow(dc), borrow(rc), borrow(active)
+    stage_state, stage_aux = borrow(stage_state), borrow(stage_aux)
     nv = X.shape[0]
     n_stage = 4 if method == 0 else 1
     n_times = 3 if method == 0 else 1
     have_now = False  # RK4: the previous step's t + dt entry serves as this step's t
+    pending = 0  # records staged in stage_state / stage_aux, the first of them record ir0
+    ir0 = 0
     for k in range(k0, k1 + 1):
         if k == k1 and k1 != nsteps:
             break
         t = k * dt
         hidx = 2 * k
         for c in range(1 if have_now else 0, n_times):  # t, t + dt/2, t + dt
-            fill_time_cache(t + 0.5 * dt * c, hidx + c, ci, g, ref, dist, dsamp, dc[c], rc[c])
+            # (k + c/2) dt, not t + c dt/2: the t + dt entry reused at the next step is then exactly
+            # that step's t, so where a call's chunk of steps begins changes no bit of the run
+            fill_time_cache((k + 0.5 * c) * dt, hidx + c, ci, g, ref, dist, dsamp, dc[c], rc[c])
         control = k % ctrl_every == 0
         record = k % rec_every == 0
         if control or record:
@@ -497,9 +505,15 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
                             aux[i, L.A_UM + a] = held[i, L.H_UM + a]
                         aux[i, L.A_ATTCMD] = held[i, L.H_ATTCMD]
                         aux[i, L.A_ATTCMD + 1] = held[i, L.H_ATTCMD + 1]
-                ir = k // rec_every
-                record_columns(X, rec_state, ir)
-                record_columns(aux, rec_aux, ir)
+                if pending == 0:
+                    ir0 = k // rec_every
+                copy2(X, stage_state[pending])
+                copy2(aux, stage_aux[pending])
+                pending += 1
+                if pending == stage_state.shape[0]:
+                    flush_records(stage_state, rec_state, ir0, pending)
+                    flush_records(stage_aux, rec_aux, ir0, pending)
+                    pending = 0
         if k == nsteps:
             break
         for st in range(n_stage):
@@ -526,18 +540,29 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
                     X[i, j] += dt * kk[0, i, j]
         if not state_ok(X, bound, active):
             locate_divergence(X, bound, k + 1, status)
-            return
+            break
+    if pending > 0:  # the records still staged (end of the call, or a divergence)
+        flush_records(stage_state, rec_state, ir0, pending)
+        flush_records(stage_aux, rec_aux, ir0, pending)
 
 
-def scratch(nb, nv):
-    """Per-run scratch arrays for :func:`run_batch` (allocated once per batch, outside the kernel)."""
+#: Records staged per block before they are written to the column-major recordings.
+STAGE_RECORDS = 128
+
+
+def scratch(nb, nv, nrec):
+    """Per-run scratch arrays for :func:`run_one` / :func:`run_batch` (allocated once per batch,
+    outside the kernel): wk, aux, held_scratch, kk, xs, dc, rc, stage_state, stage_aux."""
+    ns = min(STAGE_RECORDS, nrec)
     return (np.empty((nb, NWK)), np.zeros((nb, nv, L.NA)), np.empty((nb, nv, L.NH)), np.zeros((nb, 4, nv, L.NS)),
-            np.zeros((nb, nv, L.NS)), np.zeros((nb, 3, nv, 6)), np.zeros((nb, 3, nv, 12)))
+            np.zeros((nb, nv, L.NS)), np.zeros((nb, 3, nv, 6)), np.zeros((nb, 3, nv, 12)),
+            np.empty((nb, ns, nv, L.NS)), np.empty((nb, ns, nv, L.NA)))
 
 
 @jit_parallel
 def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
-              bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, active):
+              bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, stage_state,
+              stage_aux, active):
     """Advance every run of the batch (threads over runs); runs that diverged are left as they are.
 
     Inside the parallel loop numba hands run_one its array slices without reference
@@ -547,5 +572,6 @@ def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl
         if status[b, 0] == L.S_OK:
             run_one(X[b], held[b], pp[b], mp[b], ci, g[b], ref[b], dist[b], dsamp, dt, k0, k1, nsteps,
                     ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b], summ[b], band,
-                    t_steady, wk[b], aux[b], held_scratch[b], kk[b], xs[b], dc[b], rc[b], active)
+                    t_steady, wk[b], aux[b], held_scratch[b], kk[b], xs[b], dc[b], rc[b], stage_state[b],
+                    stage_aux[b], active)
 

@@ -89,7 +89,9 @@ G_U1MAX = 79
 G_U23MAX = 80
 G_U4MAX = 81
 G_TAU = 82  # actuator (motor) time constant, s; 0: ideal actuators
-NG = 83
+G_P = 83  # NSTSTSM p1 as a float (0 for the other laws): the pow-free sign test of z'
+G_Q = 84  # NSTSTSM q1
+NG = 85
 
 # reference row per axis (x, y, z, psi): p(t) = c0 + c1 t + c2 t^2 + A sin(w t + ph)
 R_C0, R_C1, R_C2, R_A, R_W, R_PH = range(6)
