@@ -93,6 +93,13 @@ def test_exports_round_trip(tmp_path):
     mat = loadmat(tmp_path / "r.mat", simplify_cells=True)
     np.testing.assert_array_equal(mat["uav"]["attitude"], res.signal("attitude", "uav"))
     assert (tmp_path / "r.csv.meta.json").exists()
+    # exports get the mode a plain open() gives under the umask (not mkstemp's owner-only 0600)
+    import os
+
+    mask = os.umask(0o022)
+    os.umask(mask)
+    for name in ("r.csv", "r.parquet", "r.mat", "r.csv.meta.json"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~mask
 
 
 def test_chain_formation_holds_offsets():

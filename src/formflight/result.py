@@ -233,8 +233,23 @@ def _matlab_name(name: str) -> str:
     return s if s[:1].isalpha() else f"v_{s}"
 
 
+def _file_mode() -> int:
+    """The mode ``open`` gives a new file under this process's umask (read once, at import:
+    the umask can only be read by setting it, which is not safe once threads run)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+FILE_MODE = _file_mode()
+
+
 class atomic_path:
-    """Context manager giving a temporary path that replaces ``path`` only on success."""
+    """Context manager giving a temporary path that replaces ``path`` only on success.
+
+    The file gets the mode a plain ``open`` would give it (mkstemp's own is 0600, which
+    made every export readable by its owner only).
+    """
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
@@ -248,6 +263,7 @@ class atomic_path:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is None:
+            os.chmod(self.tmp, FILE_MODE)
             os.replace(self.tmp, self.path)
         else:
             self.tmp.unlink(missing_ok=True)
