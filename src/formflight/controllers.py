@@ -37,7 +37,7 @@ from typing import Protocol, Union
 import numpy as np
 
 from . import layout as L
-from ._jit import jit, jit_inline
+from ._jit import jit
 from .errors import ConfigError, closest
 from .mathfn import sig, sig_band, sign_band, st_term
 from .observers import ObserverGains
@@ -139,7 +139,7 @@ INT_POWER_RANGE = (1e-15, 1e15)
 MAX_INT_POWER = 15
 
 
-@jit_inline
+@jit
 def int_power(x, n):
     """``x^n`` for an integer-valued float ``1 <= n <= 15`` (:data:`MAX_INT_POWER`): the
     product of the squarings ``x, x^2, x^4, x^8`` that n's bits select, without a loop
@@ -155,7 +155,7 @@ def int_power(x, n):
     return (f1 * f2) * (f4 * f8)
 
 
-@jit_inline
+@jit
 def integrator_rate_of_errors(kind, e1, e2, c, k2, pq, p, q, a, g1, bs):
     """``z' = -k2 sign(s(e1, e2))`` of (34) from the errors, with no fractional power where the
     sign is certain.
