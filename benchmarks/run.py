@@ -286,23 +286,58 @@ def bench_profile() -> dict:
     update = (out["rk4_ns_per_step"] - out["rk4_control_every_10_ns_per_step"]) / 0.9
     stage = (out["rk4_ns_per_step"] - out["euler_ns_per_step"]) / 3
     # transcendental calls per vehicle-step of the NSTSTSM loop, counted from the kernel
-    calls = {"pow": 4 * 12 + 6, "sincos": 4 * 3 + 3 * 2 + 1, "sqrt": 6, "asin/atan": 2}
+    # (observer 6 per derivative, the law 6 per update; the integrator rates' sign test takes a
+    # pow only within 1e-10 of a tie)
+    calls = {"pow": 4 * 6 + 6, "sincos": 4 * 3 + 3 * 2 + 1, "sqrt": 6, "asin/atan": 2}
     libm = calls["pow"] * out["pow_ns"] + calls["sincos"] * out["sincos_ns"]
     out.update({"controller_update_ns": update, "derivative_stage_ns": stage, "libm_calls_per_step": calls,
-                "libm_ns_per_step": libm})
+                "libm_ns_per_step": libm, "sampled": sampled_shares()})
     return out
 
 
+def sampled_shares() -> dict:
+    """Shares of the warm kernel's time by shared object, sampled with ``perf`` (when it exists):
+    the compiled code itself, libm (pow, sin/cos, ...), the OS kernel (page faults), the rest."""
+    import shutil
+
+    if shutil.which("perf") is None:
+        return {"available": False, "why": "perf not found"}
+    out = {"available": True}
+    with tempfile.TemporaryDirectory() as d:
+        for which in ("circle", "batch"):
+            proc = subprocess.run([sys.executable, str(HERE / "sampled_profile.py"), which, f"{d}/{which}.data"],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0 or not proc.stdout.strip():
+                return {"available": False, "why": (proc.stderr.strip().splitlines() or ["no output"])[-1]}
+            out[which] = json.loads(proc.stdout.strip().splitlines()[-1])
+    return out
+
+
+def code_version() -> str:
+    """The short git commit of the code measured (``+`` when the working tree differs from it)."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, capture_output=True, text=True,
+                             check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "src"], cwd=HERE, capture_output=True,
+                               text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return rev + ("+" if dirty else "")
+
+
 def archive_previous(out: Path, current: dict) -> None:
-    """Keep the previous ``results.json`` in ``history/`` when it came from another day or machine."""
+    """Keep the previous ``results.json`` in ``history/`` when it came from another day, machine or
+    version of the code (the file name carries the commit where it is known)."""
     prev_path = out / "results.json"
     if not prev_path.exists():
         return
     prev = json.loads(prev_path.read_text())
-    if (prev.get("date"), prev.get("machine", {}).get("cpu")) == (current["date"], current["machine"]["cpu"]):
+    key = lambda r: (r.get("date"), r.get("machine", {}).get("cpu"), r.get("code_version"))  # noqa: E731
+    if key(prev) == key(current):
         return
     slug = "".join(c if c.isalnum() else "-" for c in prev["machine"]["cpu"].lower()).strip("-")
-    dest = out / "history" / f"{prev['date']}-{slug}.json"
+    version = prev.get("code_version")
+    dest = out / "history" / (f"{prev['date']}-{slug}-{version}.json" if version else f"{prev['date']}-{slug}.json")
     if not dest.exists():
         dest.parent.mkdir(parents=True, exist_ok=True)
         dest.write_text(prev_path.read_text())
@@ -377,17 +412,28 @@ def write(results: dict, out: Path) -> None:
              f"{p['controller_update_ns']:.0f} ns and one derivative evaluation (plant, six observer channels, "
              f"integrator rates, filters) about {p['derivative_stage_ns']:.0f} ns; RK4 needs four of them.")
     cl = p["libm_calls_per_step"]
-    L.append(f"- Transcendental calls per vehicle-step, at most: {cl['pow']} pow (the integrator rates skip theirs "
-             f"when e1 and e2 share a sign), {cl['sincos']} sin/cos pairs, {cl['sqrt']} sqrt, {cl['asin/atan']} "
-             f"asin/atan. At the measured {p['pow_ns']:.1f} ns per pow and {p['sincos_ns']:.1f} ns per sin+cos "
-             f"they take up to {p['libm_ns_per_step']:.0f} ns of the step.")
+    L.append(f"- Transcendental calls per vehicle-step: {cl['pow']} pow (the integrator rates decide the sign "
+             f"of s with integer powers and take a pow only near a tie), {cl['sincos']} sin/cos pairs, "
+             f"{cl['sqrt']} sqrt, {cl['asin/atan']} asin/atan. At the measured {p['pow_ns']:.1f} ns per pow and "
+             f"{p['sincos_ns']:.1f} ns per sin+cos (each timed alone, in a dependent loop) they would take up to "
+             f"{p['libm_ns_per_step']:.0f} ns of the step.")
+    sp = p.get("sampled", {})
+    if sp.get("available"):
+        c, bt = sp["circle"], sp["batch"]
+        L.append(f"- Sampled with `perf` (cpu-clock, 4 kHz) over warm runs: the single circle run spends "
+                 f"{c['jit']:.0f}% of its time in the compiled code, {c['libm']:.0f}% in libm, "
+                 f"{c['os_kernel']:.0f}% in the OS kernel, {c['other']:.0f}% elsewhere; the 100-run batch "
+                 f"{bt['jit']:.0f}% / {bt['libm']:.0f}% / {bt['os_kernel']:.0f}% / {bt['other']:.0f}%. The calls "
+                 "overlap with the arithmetic around them, so they cost less than the isolated timings suggest.")
+    else:
+        L.append(f"- No sampled profile: {sp.get('why', 'not run')}.")
     L.append("- Floating-point operations per vehicle-step, counted by hand from the kernel: about 200 per "
-             "derivative evaluation (plant 30, six observer channels 100, integrator rates 40, filters 15, "
+             "derivative evaluation (plant 30, six observer channels 100, integrator rates 60, filters 15, "
              "thrust direction 15) times four, about 170 for the controller update and about 470 for the RK4 "
              "combinations of the 36 integrated states: about 1,450, plus 20-60 divisions.")
     L.append("- Distance to this CPU's limit: a scalar kernel that only did its pow and sin/cos calls would run "
-             f"at {1e9 / p['libm_ns_per_step']:,.0f} vehicle-steps/s per core, so the libm calls alone are most of "
-             "the scalar step. About 1,450 flops at two cores' SIMD peak would allow roughly ten times the "
+             f"at {1e9 / p['libm_ns_per_step']:,.0f} vehicle-steps/s per core (by the isolated timings). About 1,450 "
+             "flops at two cores' SIMD peak would allow roughly ten times the "
              "measured rate (speed-notes.md: about 14.6M vehicle-steps/s on two cores); reaching it needs "
              "polynomial pow/sincos inlined and vectorised across runs, which this kernel does not do.\n")
     L += history(out, results)
@@ -424,7 +470,8 @@ def main() -> None:
     ap.add_argument("--out", default=str(HERE))
     ap.add_argument("--quick", action="store_true", help="fewer repeats and sizes (not for the committed results)")
     a = ap.parse_args()
-    res = {"date": time.strftime("%Y-%m-%d"), "machine": machine(), "speed_index_before": python_speed_index()}
+    res = {"date": time.strftime("%Y-%m-%d"), "code_version": code_version(), "machine": machine(),
+           "speed_index_before": python_speed_index()}
     steps = [("formation", lambda: bench_formation(a.quick)), ("batch", lambda: bench_batch(a.quick)),
              ("reference", lambda: bench_reference(a.quick)), ("rotorpy", lambda: bench_rotorpy(a.quick)),
              ("crazyflow", lambda: bench_crazyflow(a.quick)),
