@@ -4,7 +4,7 @@ PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test run reproduce bench lint clean
+.PHONY: install test run reproduce bench lint clean clean-cache
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -35,5 +35,10 @@ bench: install
 		|| echo 'crazyflow not installed: its comparison is skipped'
 	$(PY) benchmarks/run.py --out benchmarks
 
-clean:
+clean: clean-cache
 	rm -rf $(VENV) .venv-crazyflow out build src/*.egg-info
+
+# numba checks a cached function against its own source file only: after editing a module the
+# kernel calls into (controllers.py, observers.py, ...), the cached kernel would be stale
+clean-cache:
+	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
