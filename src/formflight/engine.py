@@ -147,8 +147,9 @@ class _FirstTouch:
     computes the first quarter of the run on the calling thread.
 
     A fresh recording is backed by memory only when first written; on this project's
-    machines that costs 0.3-1.6 ms per MB (a 180 MB formation recording: 50-400 ms, up
-    to a third of the run). Here it overlaps the computation. The thread writes NaN to
+    machines that costs 0.25-2.3 ms per MB (measured 50-410 ms for 180 MB, up to a
+    quarter of a formation run). Here it overlaps the computation (measured, the first
+    paper-formation run in a process: 1.60 s to 1.39 s, median of four). The thread writes NaN to
     one value per 4 KiB of records ``r0`` onwards only; the kernel's first chunk writes
     records before ``r0`` only, and the thread is joined before any later chunk runs, so
     the two never write the same value. numpy releases the GIL for the assignment.

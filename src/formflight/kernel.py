@@ -345,10 +345,12 @@ def flush_records(stage, dst, ir0, n):
 
     The recordings are column-major, (V, width, time), so each recorded signal is one
     contiguous series (exports and metrics read them without copying). Writing one
-    record straight into them touches a cache line and a page per signal (about 140 a
-    step): measured, full recording cost 40% of the 50 s formation run. Records are
-    staged row-major in a small block and written out a block at a time, ``n``
-    contiguous values per signal.
+    record straight into them touches a cache line and a page per signal (over 100 a
+    step). Records are staged row-major in a small block and written out a block at a
+    time, ``n`` contiguous values per signal. Measured: 180 MB of such column writes took
+    112 ms a record at a time, 57 ms in blocks of 64 and 39 ms in blocks of 256; with
+    everything else equal, full recording makes the 50 s formation run about 1.3x slower
+    than recording its end points only.
     """
     for i in range(dst.shape[0]):
         for j in range(dst.shape[1]):
