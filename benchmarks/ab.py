@@ -24,9 +24,10 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import run as bench  # noqa: E402
 
 
 def load_package(name: str, src: Path):
@@ -40,24 +41,14 @@ def load_package(name: str, src: Path):
 
 
 def workloads(ff) -> dict:
-    """name -> (callable, vehicle-steps) for one version of the package."""
-    import importlib
-
-    sf = importlib.import_module(ff.__name__ + ".scenario_file")
-    circle = sf.load("paper-circle", {"sim.dt": 1e-3, "sim.t_final": 5.0}).scenario
-    formation = sf.load("paper-formation", {"sim.dt": 1e-3}).scenario
-    base = sf.load("paper-circle", {"sim.dt": 1e-3, "sim.t_final": 20.0}).scenario
-    base = base.with_sim(record_every=base.sim.n_steps)
-    runs = []
-    for child in np.random.SeedSequence(2026).spawn(100):
-        rng = np.random.default_rng(child)
-        v = base.vehicles[0].replace(position=tuple(rng.uniform(-0.2, 0.2, 3)),
-                                     disturbance=ff.constant(0.5 * rng.uniform(0.8, 1.2)),
-                                     params=ff.PAPER.replace(mass=2.0 * rng.uniform(0.8, 1.2)), model=ff.PAPER)
-        runs.append(base.replace(vehicles=(v,)))
+    """name -> (callable, vehicle-steps) for one version of the package (the scenarios of
+    ``make bench``, built by that version)."""
+    circle = bench.circle_nststsm(t_final=5.0, pkg=ff)
+    formation = bench.formation_scenario(pkg=ff)
+    runs = bench.monte_carlo(100, pkg=ff)
     return {"experiment 1, one run": (lambda: ff.simulate(circle), circle.sim.n_steps),
             "experiment 2, 50 s": (lambda: ff.simulate(formation), 3 * formation.sim.n_steps),
-            "batch of 100 runs": (lambda: ff.simulate_batch(runs), 100 * base.sim.n_steps)}
+            "batch of 100 runs": (lambda: ff.simulate_batch(runs), 100 * runs[0].sim.n_steps)}
 
 
 def main() -> None:

@@ -7,6 +7,7 @@ Writes DIR/RESULTS.md and DIR/results.json.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import os
@@ -25,7 +26,6 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import formflight as ff  # noqa: E402
-from formflight import scenario_file  # noqa: E402
 
 TARGETS = {
     "formation_vehicle_steps_per_s": 300_000,
@@ -84,27 +84,32 @@ def machine() -> dict:
 
 # --------------------------------------------------------------------------- scenarios
 
-def formation_scenario(dt: float = 1e-3) -> ff.Scenario:
-    return scenario_file.load("paper-formation", {"sim.dt": dt}).scenario
+def formation_scenario(dt: float = 1e-3, pkg=ff) -> ff.Scenario:
+    """Experiment 2 at step dt. ``pkg``: the formflight package to build it with (benchmarks/ab.py
+    passes a second version of the package, imported under another name)."""
+    return importlib.import_module(pkg.__name__ + ".scenario_file").load("paper-formation", {"sim.dt": dt}).scenario
 
 
-def circle_nststsm(dt: float = 1e-3, t_final: float = 20.0) -> ff.Scenario:
-    return scenario_file.load("paper-circle", {"sim.dt": dt, "sim.t_final": t_final}).scenario
+def circle_nststsm(dt: float = 1e-3, t_final: float = 20.0, pkg=ff) -> ff.Scenario:
+    """Experiment 1 with NSTSTSM at step dt (``pkg`` as in :func:`formation_scenario`)."""
+    sf = importlib.import_module(pkg.__name__ + ".scenario_file")
+    return sf.load("paper-circle", {"sim.dt": dt, "sim.t_final": t_final}).scenario
 
 
-def monte_carlo(n: int, seed: int = 2026, dt: float = 1e-3) -> list[ff.Scenario]:
+def monte_carlo(n: int, seed: int = 2026, dt: float = 1e-3, pkg=ff) -> list[ff.Scenario]:
     """n circle runs: initial position +-0.2 m per axis, disturbance 0.5 +-20% on every channel,
-    plant mass 2 kg +-20% (the controller keeps the nominal 2 kg), one child seed per run."""
-    base = circle_nststsm(dt)
+    plant mass 2 kg +-20% (the controller keeps the nominal 2 kg), one child seed per run
+    (``pkg`` as in :func:`formation_scenario`)."""
+    base = circle_nststsm(dt, pkg=pkg)
     base = base.with_sim(record_every=base.sim.n_steps)  # end points only; figures from the online summary
     v0 = base.vehicles[0]
     out = []
     for child in np.random.SeedSequence(seed).spawn(n):
         rng = np.random.default_rng(child)
         pos = tuple(rng.uniform(-0.2, 0.2, 3))
-        d = ff.constant(0.5 * rng.uniform(0.8, 1.2))
+        d = pkg.constant(0.5 * rng.uniform(0.8, 1.2))
         mass = 2.0 * rng.uniform(0.8, 1.2)
-        v = v0.replace(position=pos, disturbance=d, params=ff.PAPER.replace(mass=mass), model=ff.PAPER)
+        v = v0.replace(position=pos, disturbance=d, params=pkg.PAPER.replace(mass=mass), model=pkg.PAPER)
         out.append(base.replace(vehicles=(v,), seed=int(child.generate_state(1)[0])))
     return out
 

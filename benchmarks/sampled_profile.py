@@ -25,7 +25,8 @@ import run as bench  # noqa: E402
 def main() -> None:
     which, data = sys.argv[1], sys.argv[2]
     if which == "circle":
-        s = bench.circle_nststsm().with_sim(record_every=bench.circle_nststsm().sim.n_steps)
+        s = bench.circle_nststsm()
+        s = s.with_sim(record_every=s.sim.n_steps)
         work, reps = (lambda: ff.simulate(s)), 10
     else:
         runs = bench.monte_carlo(100)
