@@ -297,6 +297,9 @@ def bench_profile() -> dict:
     libm = calls["pow"] * out["pow_ns"] + calls["sincos"] * out["sincos_ns"]
     out.update({"controller_update_ns": update, "derivative_stage_ns": stage, "libm_calls_per_step": calls,
                 "libm_ns_per_step": libm, "sampled": sampled_shares()})
+    import parts_profile
+
+    out["parts_ns"] = parts_profile.measure()
     return out
 
 
@@ -432,6 +435,27 @@ def write(results: dict, out: Path) -> None:
                  "overlap with the arithmetic around them, so they cost less than the isolated timings suggest.")
     else:
         L.append(f"- No sampled profile: {sp.get('why', 'not run')}.")
+    pt = p.get("parts_ns")
+    if pt:
+        d, u = pt["derivative"], pt["update"]
+        L.append(f"- By part (`benchmarks/parts_profile.py`: the kernel's own functions in compiled loops over the "
+                 f"{pt['samples']} recorded steps of one Monte Carlo run, minimum of {pt['rounds']} interleaved rounds; "
+                 "a part alone cannot overlap with its neighbours as in the kernel):\n\n"
+                 "  | part | ns per call | share of its whole |\n  |---|---|---|\n"
+                 f"  | derivative evaluation, whole | {d:.0f} | 100% |\n"
+                 + "".join(f"  | {label} | {pt['derivative.' + k]:.0f} | {pt['derivative.' + k] / d:.0%} |\n"
+                           for k, label in (("observer_six_channels", "observer (21), six channels: drift, input, 6 pow"),
+                                            ("integrator_rates", "integrator rates z' = -k2 sign(s), six channels"),
+                                            ("thrust_direction", "thrust direction (3 sin/cos pairs)"),
+                                            ("plant_rows", "plant rows (1)-(2)")))
+                 + f"  | controller update, whole | {u:.0f} | 100% |\n"
+                 + "".join(f"  | {label} | {pt['update.' + k]:.0f} | {pt['update.' + k] / u:.0%} |\n"
+                           for k, label in (("six_law_terms", "six law terms (34), one pow each"),
+                                            ("attitude_extraction", "attitude extraction (4)")))
+                 + f"\n  With four derivative evaluations and one update a vehicle-step is about {4 * d + u:.0f} ns here; "
+                 f"the four observer evaluations (24 channels, a pow each) take about "
+                 f"{4 * pt['derivative.observer_six_channels'] / (4 * d + u):.0%} of it and the six law terms "
+                 f"{pt['update.six_law_terms'] / (4 * d + u):.0%}.")
     L.append("- Floating-point operations per vehicle-step, counted by hand from the kernel: about 200 per "
              "derivative evaluation (plant 30, six observer channels 100, integrator rates 60, filters 15, "
              "thrust direction 15) times four, about 170 for the controller update and about 470 for the RK4 "

@@ -1,0 +1,234 @@
+"""Where a vehicle-step's time goes, part by part: the kernel's own functions timed on recorded inputs.
+
+One run of the benchmark's Monte Carlo (experiment 1 with NSTSTSM, a constant disturbance
+and a plant mass off the model's, so that the observer works; dt = 1e-3, 5 s) is recorded
+at every step; its states, held outputs, references and disturbances are the inputs. Each part of a derivative evaluation and of a
+controller update then runs in a compiled loop over those 5001 samples, calling the
+functions the kernel calls with the arguments it passes, and so does the whole
+evaluation (:func:`formflight.kernel.vehicle_derivative`, :func:`formflight.kernel.vehicle_update`).
+The figure of each is the minimum over interleaved rounds (the machine's speed drifts).
+A part timed alone cannot overlap with its neighbours as it does inside the kernel, so
+the parts can add up to more or less than the whole; the report gives both.
+
+Used by ``benchmarks/run.py`` (``profile`` section); ``python benchmarks/parts_profile.py``
+prints the figures as JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import formflight as ff  # noqa: E402
+from formflight import kernel  # noqa: E402
+from formflight import layout as L  # noqa: E402
+from formflight.controllers import integrator_rate_of_errors, law_term  # noqa: E402
+from formflight.dynamics import attitude_from_virtual, drift, input_acceleration, thrust_direction  # noqa: E402
+from formflight.observers import observer_rates  # noqa: E402
+
+borrow = kernel.borrow
+
+
+def recorded_inputs(t_final: float = 5.0):
+    """Per-sample kernel inputs of a recorded run of the benchmark's Monte Carlo: states (N, 1, NS),
+    held (N, 1, NH), disturbances (N, 1, 6), references (N, 1, 12), and the packed parameters."""
+    import run as bench
+    from formflight import engine
+
+    s = bench.monte_carlo(1)[0]
+    s = s.with_sim(t_final=t_final, record_every=1)
+    res = ff.simulate(s)
+    st, ax = res.state, res.aux
+    n = st.shape[0]
+    held = np.zeros((n, 1, L.NH))
+    held[:, 0, L.H_U:L.H_U + 4] = ax[:, 0, L.A_U:L.A_U + 4]
+    held[:, 0, L.H_ATTCMD:L.H_ATTCMD + 2] = ax[:, 0, L.A_ATTCMD:L.A_ATTCMD + 2]
+    held[:, 0, L.H_V:L.H_V + 3] = ax[:, 0, L.A_V:L.A_V + 3]
+    rc = np.zeros((n, 1, 12))
+    rc[:, 0, 0:3] = ax[:, 0, L.A_RP:L.A_RP + 3]
+    rc[:, 0, 3:6] = ax[:, 0, L.A_RV:L.A_RV + 3]
+    rc[:, 0, 6:9] = ax[:, 0, L.A_RA:L.A_RA + 3]
+    rc[:, 0, 9] = ax[:, 0, L.A_AR + 2]
+    rc[:, 0, 10] = ax[:, 0, L.A_ARV + 2]
+    rc[:, 0, 11] = ax[:, 0, L.A_ARA + 2]
+    dc = np.ascontiguousarray(ax[:, 0:1, L.A_D:L.A_D + 6])
+    p = engine.pack([s])
+    return (np.ascontiguousarray(st), held, dc, rc, p.pp[0], p.mp[0], p.ci, p.g[0])
+
+
+@njit(cache=False)
+def whole_derivative(S, H, DC, RC, pp, mp, ci, g, reps):
+    S, H, DC, RC, pp, mp, ci, g = borrow(S), borrow(H), borrow(DC), borrow(RC), borrow(pp), borrow(mp), borrow(ci), \
+        borrow(g)
+    dX = np.zeros((1, L.NS))
+    wk = np.zeros(kernel.NWK)
+    sink = 0.0
+    for _ in range(reps):
+        for k in range(S.shape[0]):
+            kernel.vehicle_derivative(0, S[k], pp, mp, ci, g, DC[k], RC[k], H[k], dX, wk)
+            sink += dX[0, L.DHAT]
+    return sink
+
+
+@njit(cache=False)
+def part_thrust_direction(S, reps):
+    S = borrow(S)
+    sink = 0.0
+    for _ in range(reps):
+        for k in range(S.shape[0]):
+            x = S[k, 0]
+            rx, ry, rz = thrust_direction(x[3], x[4], x[5])
+            sink += rx + ry + rz
+    return sink
+
+
+@njit(cache=False)
+def part_plant_or_observer(S, H, DC, p, g, observer, reps):
+    """The plant rows (true parameters, ``observer`` False) or the six observer channels (model
+    parameters): drift, applied input and the rates, at the recorded thrust direction."""
+    S, H, DC, p, g = borrow(S), borrow(H), borrow(DC), borrow(p), borrow(g)
+    f = np.zeros(6)
+    bu = np.zeros(6)
+    out = np.zeros(12)
+    sink = 0.0
+    gi = g[0]
+    for _ in range(reps):
+        for k in range(S.shape[0]):
+            x = S[k, 0]
+            rx, ry, rz = 0.01 * x[4], -0.01 * x[3], 1.0  # cheap stand-in: thrust direction is its own part
+            drift(x, p[0], f)
+            input_acceleration(rx, ry, rz, H[k, 0, L.H_U:L.H_U + 4], p[0], bu)
+            if observer:
+                for j in range(6):
+                    a, b = observer_rates(x[L.XHAT + j], x[6 + j], f[j] + bu[j], x[L.DHAT + j], gi[L.G_KD1 + j],
+                                          gi[L.G_KD2 + j], gi[L.G_GD])
+                    out[j] = a
+                    out[6 + j] = b
+            else:
+                for j in range(6):
+                    out[j] = x[6 + j]
+                    out[6 + j] = f[j] + bu[j] + DC[k, 0, j]
+            sink += out[7]
+    return sink
+
+
+@njit(cache=False)
+def part_integrator_rates(S, RC, ci, g, reps):
+    S, RC, ci, g = borrow(S), borrow(RC), borrow(ci), borrow(g)
+    gi = g[0]
+    kind = ci[0, L.I_KIND]
+    sink = 0.0
+    for _ in range(reps):
+        for k in range(S.shape[0]):
+            x = S[k, 0]
+            r = RC[k, 0]
+            for j in range(6):
+                if j < 3:
+                    e1 = x[j] - r[j]
+                    e2 = x[6 + j] - r[3 + j]
+                elif j < 5:
+                    base = L.FILT + 3 * (j - 3)
+                    e1 = x[j] - x[base]
+                    e2 = x[6 + j] - x[base + 1]
+                else:
+                    e1 = x[5] - r[9]
+                    e2 = x[11] - r[10]
+                sink += integrator_rate_of_errors(kind, e1, e2, gi[L.G_SURF + j], gi[L.G_K2 + j], gi[L.G_PQ],
+                                                  gi[L.G_P], gi[L.G_Q], gi[L.G_A], gi[L.G_G1], gi[L.G_BS + j])
+    return sink
+
+
+@njit(cache=False)
+def whole_update(S, H, DC, RC, mp, ci, g, reps):
+    S, H, DC, RC, mp, ci, g = borrow(S), borrow(H), borrow(DC), borrow(RC), borrow(mp), borrow(ci), borrow(g)
+    held = np.zeros((1, L.NH))
+    aux = np.zeros((1, L.NA))
+    wk = np.zeros(kernel.NWK)
+    sink = 0.0
+    for _ in range(reps):
+        for k in range(S.shape[0]):
+            kernel.vehicle_update(0, S[k], mp, ci, g, DC[k], RC[k], held, aux, wk)
+            sink += held[0, L.H_U]
+    return sink
+
+
+@njit(cache=False)
+def part_laws(S, RC, ci, g, reps):
+    """The six law terms of an update (position rows against the reference, attitude rows against
+    the filtered attitude reference)."""
+    S, RC, ci, g = borrow(S), borrow(RC), borrow(ci), borrow(g)
+    gi = g[0]
+    kind = ci[0, L.I_KIND]
+    sink = 0.0
+    for _ in range(reps):
+        for k in range(S.shape[0]):
+            x = S[k, 0]
+            r = RC[k, 0]
+            for j in range(6):
+                if j < 3:
+                    e1 = x[j] - r[j]
+                    e2 = x[6 + j] - r[3 + j]
+                elif j < 5:
+                    base = L.FILT + 3 * (j - 3)
+                    e1 = x[j] - x[base]
+                    e2 = x[6 + j] - x[base + 1]
+                else:
+                    e1 = x[5] - r[9]
+                    e2 = x[11] - r[10]
+                w, s = law_term(kind, e1, e2, x[L.ZI + j], gi[L.G_SURF + j], gi[L.G_K1 + j], gi[L.G_K2 + j],
+                                gi[L.G_K3 + j], gi[L.G_PQ], gi[L.G_A], gi[L.G_G1], gi[L.G_R], gi[L.G_EPS],
+                                gi[L.G_BE + j], gi[L.G_BS + j])
+                sink += w + s
+    return sink
+
+
+@njit(cache=False)
+def part_attitude_extraction(H, RC, mp, g, reps):
+    H, RC, mp, g = borrow(H), borrow(RC), borrow(mp), borrow(g)
+    gi = g[0]
+    p = mp[0]
+    sink = 0.0
+    for _ in range(reps):
+        for k in range(H.shape[0]):
+            h = H[k, 0]
+            u1, phd, thd = attitude_from_virtual(h[L.H_V], h[L.H_V + 1], h[L.H_V + 2], RC[k, 0, 9], p[L.P_M], p[L.P_G],
+                                                 gi[L.G_TILT], gi[L.G_UZF])
+            sink += u1 + phd + thd
+    return sink
+
+
+def measure(rounds: int = 7, reps: int = 20) -> dict:
+    """ns per call of each part and of the whole evaluations (minimum over ``rounds`` interleaved rounds)."""
+    S, H, DC, RC, pp, mp, ci, g = recorded_inputs()
+    n = S.shape[0]
+    jobs = {
+        "derivative": lambda r: whole_derivative(S, H, DC, RC, pp, mp, ci, g, r),
+        "derivative.thrust_direction": lambda r: part_thrust_direction(S, r),
+        "derivative.plant_rows": lambda r: part_plant_or_observer(S, H, DC, pp, g, False, r),
+        "derivative.observer_six_channels": lambda r: part_plant_or_observer(S, H, DC, mp, g, True, r),
+        "derivative.integrator_rates": lambda r: part_integrator_rates(S, RC, ci, g, r),
+        "update": lambda r: whole_update(S, H, DC, RC, mp, ci, g, r),
+        "update.six_law_terms": lambda r: part_laws(S, RC, ci, g, r),
+        "update.attitude_extraction": lambda r: part_attitude_extraction(H, RC, mp, g, r),
+    }
+    for job in jobs.values():
+        job(1)  # compile
+    best = {k: math.inf for k in jobs}
+    for _ in range(rounds):
+        for k, job in jobs.items():
+            t = time.perf_counter()
+            job(reps)
+            best[k] = min(best[k], time.perf_counter() - t)
+    return {k: v / (reps * n) * 1e9 for k, v in best.items()} | {"samples": n, "rounds": rounds}
+
+
+if __name__ == "__main__":
+    print(json.dumps(measure(), indent=1))
