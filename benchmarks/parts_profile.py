@@ -121,7 +121,10 @@ def part_plant_or_observer(S, H, DC, p, g, observer, reps):
 
 
 @njit(cache=False)
-def part_integrator_rates(S, RC, ci, g, reps):
+def part_channels(S, RC, ci, g, laws, reps):
+    """The six channels' integrator rates z' = -k2 sign(s) of a derivative evaluation (``laws``
+    False), or the six law terms of an update (``laws`` True), from the errors of
+    :func:`formflight.kernel.channel_errors`."""
     S, RC, ci, g = borrow(S), borrow(RC), borrow(ci), borrow(g)
     gi = g[0]
     kind = ci[0, L.I_KIND]
@@ -131,18 +134,15 @@ def part_integrator_rates(S, RC, ci, g, reps):
             x = S[k, 0]
             r = RC[k, 0]
             for j in range(6):
-                if j < 3:
-                    e1 = x[j] - r[j]
-                    e2 = x[6 + j] - r[3 + j]
-                elif j < 5:
-                    base = L.FILT + 3 * (j - 3)
-                    e1 = x[j] - x[base]
-                    e2 = x[6 + j] - x[base + 1]
+                e1, e2 = kernel.channel_errors(x, r, j)
+                if laws:
+                    w, s = law_term(kind, e1, e2, x[L.ZI + j], gi[L.G_SURF + j], gi[L.G_K1 + j], gi[L.G_K2 + j],
+                                    gi[L.G_K3 + j], gi[L.G_PQ], gi[L.G_A], gi[L.G_G1], gi[L.G_R], gi[L.G_EPS],
+                                    gi[L.G_BE + j], gi[L.G_BS + j])
+                    sink += w + s
                 else:
-                    e1 = x[5] - r[9]
-                    e2 = x[11] - r[10]
-                sink += integrator_rate_of_errors(kind, e1, e2, gi[L.G_SURF + j], gi[L.G_K2 + j], gi[L.G_PQ],
-                                                  gi[L.G_P], gi[L.G_Q], gi[L.G_A], gi[L.G_G1], gi[L.G_BS + j])
+                    sink += integrator_rate_of_errors(kind, e1, e2, gi[L.G_SURF + j], gi[L.G_K2 + j], gi[L.G_PQ],
+                                                      gi[L.G_P], gi[L.G_Q], gi[L.G_A], gi[L.G_G1], gi[L.G_BS + j])
     return sink
 
 
@@ -157,36 +157,6 @@ def whole_update(S, H, DC, RC, mp, ci, g, reps):
         for k in range(S.shape[0]):
             kernel.vehicle_update(0, S[k], mp, ci, g, DC[k], RC[k], held, aux, wk)
             sink += held[0, L.H_U]
-    return sink
-
-
-@njit(cache=False)
-def part_laws(S, RC, ci, g, reps):
-    """The six law terms of an update (position rows against the reference, attitude rows against
-    the filtered attitude reference)."""
-    S, RC, ci, g = borrow(S), borrow(RC), borrow(ci), borrow(g)
-    gi = g[0]
-    kind = ci[0, L.I_KIND]
-    sink = 0.0
-    for _ in range(reps):
-        for k in range(S.shape[0]):
-            x = S[k, 0]
-            r = RC[k, 0]
-            for j in range(6):
-                if j < 3:
-                    e1 = x[j] - r[j]
-                    e2 = x[6 + j] - r[3 + j]
-                elif j < 5:
-                    base = L.FILT + 3 * (j - 3)
-                    e1 = x[j] - x[base]
-                    e2 = x[6 + j] - x[base + 1]
-                else:
-                    e1 = x[5] - r[9]
-                    e2 = x[11] - r[10]
-                w, s = law_term(kind, e1, e2, x[L.ZI + j], gi[L.G_SURF + j], gi[L.G_K1 + j], gi[L.G_K2 + j],
-                                gi[L.G_K3 + j], gi[L.G_PQ], gi[L.G_A], gi[L.G_G1], gi[L.G_R], gi[L.G_EPS],
-                                gi[L.G_BE + j], gi[L.G_BS + j])
-                sink += w + s
     return sink
 
 
@@ -214,9 +184,9 @@ def measure(rounds: int = 7, reps: int = 20) -> dict:
         "derivative.thrust_direction": lambda r: part_thrust_direction(S, r),
         "derivative.plant_rows": lambda r: part_plant_or_observer(S, H, DC, pp, g, False, r),
         "derivative.observer_six_channels": lambda r: part_plant_or_observer(S, H, DC, mp, g, True, r),
-        "derivative.integrator_rates": lambda r: part_integrator_rates(S, RC, ci, g, r),
+        "derivative.integrator_rates": lambda r: part_channels(S, RC, ci, g, False, r),
         "update": lambda r: whole_update(S, H, DC, RC, mp, ci, g, r),
-        "update.six_law_terms": lambda r: part_laws(S, RC, ci, g, r),
+        "update.six_law_terms": lambda r: part_channels(S, RC, ci, g, True, r),
         "update.attitude_extraction": lambda r: part_attitude_extraction(H, RC, mp, g, r),
     }
     for job in jobs.values():

@@ -97,6 +97,19 @@ def reference_at(i, X, ci, held, rc, r):
     r[11] = dw
 
 
+@jit_inline
+def channel_errors(x, r, j):
+    """Tracking errors ``(e1, e2)`` of channel j of state ``x`` against the reference ``r`` of
+    :func:`reference_at`: position rows against the trajectory, roll and pitch against the
+    command filter's output (its states in ``x``), yaw against psi_d."""
+    if j < 3:
+        return x[j] - r[j], x[6 + j] - r[3 + j]
+    if j < 5:
+        base = L.FILT + 3 * (j - 3)
+        return x[j] - x[base], x[6 + j] - x[base + 1]
+    return x[5] - r[9], x[11] - r[10]
+
+
 @jit
 def formation_errors(i, X, ci, g, out):
     """lam_x, lam_y, e_psi (7) and e_m (10) of follower i into ``out[0:6]``; returns the leader index."""
@@ -278,16 +291,7 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
     fkind = ci[i, L.I_FILT]
     pq = gi[L.G_PQ]
     for j in range(6):
-        if j < 3:
-            e1 = x[j] - r[j]
-            e2 = x[6 + j] - r[3 + j]
-        elif j < 5:
-            base = L.FILT + 3 * (j - 3)
-            e1 = x[j] - x[base]
-            e2 = x[6 + j] - x[base + 1]
-        else:
-            e1 = x[5] - r[9]
-            e2 = x[11] - r[10]
+        e1, e2 = channel_errors(x, r, j)
         dx[L.ZI + j] = integrator_rate_of_errors(kind, e1, e2, gi[L.G_SURF + j], gi[L.G_K2 + j], pq, gi[L.G_P],
                                                  gi[L.G_Q], gi[L.G_A], gi[L.G_G1], gi[L.G_BS + j])
     # attitude command filter
