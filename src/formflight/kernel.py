@@ -208,8 +208,7 @@ def vehicle_update(i, X, mp, ci, g, dc, rc, held, aux, wk):
     gr = gi[L.G_R]
     eps = gi[L.G_EPS]
     for j in range(3):
-        e1 = x[j] - r[j]
-        e2 = x[6 + j] - r[3 + j]
+        e1, e2 = channel_errors(x, r, j)
         w, s = law_term(kind, e1, e2, x[L.ZI + j], gi[L.G_SURF + j], gi[L.G_K1 + j], gi[L.G_K2 + j],
                         gi[L.G_K3 + j], pq, ga, g1, gr, eps, gi[L.G_BE + j], gi[L.G_BS + j])
         hi[L.H_V + j] = -f[j] + r[6 + j] - obs * x[L.DHAT + j] + w
@@ -224,8 +223,7 @@ def vehicle_update(i, X, mp, ci, g, dc, rc, held, aux, wk):
     hi[L.H_U] = u1
     for a in range(3):
         j = 3 + a
-        e1 = x[j] - ar[a]
-        e2 = x[6 + j] - ar[3 + a]
+        e1, e2 = channel_errors(x, r, j)  # against ar[a], ar[3 + a]: the same filter states and psi_d
         w, s = law_term(kind, e1, e2, x[L.ZI + j], gi[L.G_SURF + j], gi[L.G_K1 + j], gi[L.G_K2 + j],
                         gi[L.G_K3 + j], pq, ga, g1, gr, eps, gi[L.G_BE + j], gi[L.G_BS + j])
         u = (-f[j] + ar[6 + a] - obs * x[L.DHAT + j] + w) / b[j]
