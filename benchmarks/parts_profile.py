@@ -2,8 +2,9 @@
 
 One run of the benchmark's Monte Carlo (experiment 1 with NSTSTSM, a constant disturbance
 and a plant mass off the model's, so that the observer works; dt = 1e-3, 5 s) is recorded
-at every step; its states, held outputs, references and disturbances are the inputs. Each part of a derivative evaluation and of a
-controller update then runs in a compiled loop over those 5001 samples, calling the
+at every step; its states, held outputs, references and disturbances are the inputs.
+Each part of a derivative evaluation and of a controller update then runs in a compiled
+loop over those 5001 samples, calling the
 functions the kernel calls with the arguments it passes, and so does the whole
 evaluation (:func:`formflight.kernel.vehicle_derivative`, :func:`formflight.kernel.vehicle_update`).
 The figure of each is the minimum over interleaved rounds (the machine's speed drifts).

@@ -75,7 +75,7 @@ def test_integrator_rate_of_errors_is_exactly_the_full_evaluation(e1, e2, tie, k
     ``-k2 sign(s)`` of the full evaluation, for every law, with and without a band.
 
     ``tie`` moves e1 to within a relative 1e-15 ... 1e-6 of the surface (opposite signs, s near 0),
-    where the margins (1e-12, 1e-10 on q-th powers) must hand over to the full evaluation. Exact equality: a sign.
+    where the margin (1e-10 on the q-th powers) must hand over to the full evaluation. Exact equality: a sign.
     (A first version of the same-sign shortcut tested ``e1 * e2 >= 0``, which a product
     underflowing to -0.0 let through: the first example.)
     """

@@ -172,11 +172,11 @@ def integrator_rate_of_errors(kind, e1, e2, c, k2, pq, p, q, a, g1, bs):
     ``beta |e1|``), far above the rounding of s (a few ulp, plus ``|ln|e2|| * 2e-16`` from
     p/q itself being rounded, under 1e-14 in the range). The floating-point sum
     ``e1 + sig^(p/q)(e2)/beta`` of opposite-signed terms has the sign of the larger
-    magnitude, so the shortcut returns the
-    very value of the full evaluation, which is taken only inside the margin, outside the
-    range, or for other laws or a band on s. (The kernel's first shortcut, ``sign(e1 + e2)``
-    for errors of one sign, also took ``|e2|`` so small that ``|e2|^(p/q)/beta`` underflows
-    to 0, where for ``e1 = 0`` the full s is 0: found by the property test.)
+    magnitude, so the shortcut returns the very value of the full evaluation, which is
+    taken only inside the margin, outside the range, or for other laws or a band on s.
+    (The kernel's first shortcut, ``sign(e1 + e2)`` for errors of one sign, also took
+    ``|e2|`` so small that ``|e2|^(p/q)/beta`` underflows to 0, where for ``e1 = 0`` the
+    full s is 0: found by the property test.)
     """
     if kind != L.K_NSTSTSM and kind != L.K_STSM:
         return 0.0
