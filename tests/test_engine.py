@@ -94,6 +94,64 @@ def test_chunking_changes_no_bit():
         assert np.array_equal(split.state, whole.state) and np.array_equal(split.aux, whole.aux)
 
 
+def chain_formation(t_final: float = 2.0, **sim) -> ff.Scenario:
+    """Four vehicles on three formation levels: leader; follower1 and follower3 behind it; follower2
+    behind follower1 (a follower that leads)."""
+    s = formation_scenario(t_final=t_final)
+    lead, f1, f2 = s.vehicles
+    f2 = f2.replace(follower=ff.FollowerSpec("follower1", -1.0, 1.0))
+    f3 = f1.replace(name="follower3", follower=ff.FollowerSpec("leader", 0.0, -1.5), position=(0.0, 1.5, 0.0))
+    return s.replace(vehicles=(lead, f1, f2, f3)).with_sim(**sim)
+
+
+def test_formation_levels():
+    """Roots first, then followers by depth; a follower of a follower one level further down."""
+    from formflight.engine import formation_levels, pack
+
+    assert formation_levels(pack([formation_scenario(t_final=0.1)]).ci) == [[0], [1, 2]]
+    assert formation_levels(pack([chain_formation()]).ci) == [[0], [1, 3], [2]]
+
+
+@pytest.mark.parametrize("variant", ["paper", "chain", "chain-euler-held"])
+def test_level_split_run_equals_the_whole_loop(monkeypatch, variant):
+    """A single formation run split by level over two threads (leaders first, their followers
+    reading them from the tape) is the whole loop's run to the last bit: recordings and online
+    summary exactly equal (no tolerance), chunked or not, with the later levels' recordings first
+    touched by a second thread while the first level runs (forced on for these short runs).
+    The split path is checked to have run."""
+    from formflight import engine
+
+    monkeypatch.setattr(engine, "FIRST_TOUCH_MIN_BYTES", 0)
+
+    s = {"paper": lambda: formation_scenario(t_final=2.0), "chain": chain_formation,
+         "chain-euler-held": lambda: chain_formation(integrator="euler", control_every=3, record_every=2)}[variant]()
+    calls = []
+    real = engine._run_split
+    monkeypatch.setattr(engine, "_run_split", lambda *a: calls.append(1) or real(*a))
+    whole = ff.simulate_batch([s], threads=1)[0]
+    assert not calls
+    for chunk in (None, 333):
+        split = ff.simulate_batch([s], threads=2, chunk_steps=chunk)[0]
+        assert whole.ok and split.ok
+        assert np.array_equal(split.state, whole.state) and np.array_equal(split.aux, whole.aux)
+        assert split.summary == whole.summary
+    assert len(calls) == 2
+
+
+def test_split_run_that_diverges_reports_like_the_whole_loop():
+    """A follower that diverges stops the split run as it stops the whole loop: the same message
+    (time, vehicle, state), the same recordings (NaN after the stop)."""
+    s = chain_formation()
+    f2 = s.vehicles[2].replace(disturbance=ff.constant(1e7))  # past the 1e6 bound within the run
+    s = s.replace(vehicles=s.vehicles[:2] + (f2,) + s.vehicles[3:])
+    whole = ff.simulate_batch([s], threads=1)[0]
+    split = ff.simulate_batch([s], threads=2)[0]
+    assert not whole.ok and "follower2" in whole.message
+    assert split.message == whole.message
+    assert np.array_equal(split.state, whole.state, equal_nan=True)
+    assert np.array_equal(split.aux, whole.aux, equal_nan=True)
+
+
 def test_first_touch_thread_leaves_the_recordings_as_they_were(monkeypatch):
     """With the recordings' later pages first touched by a second thread (forced on for a short run),
     every recorded value is the kernel's: identical to the run without it, no NaN left behind."""

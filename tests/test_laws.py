@@ -109,7 +109,7 @@ def test_kernel_plant_rows_equal_plant_rhs():
         held = np.zeros((1, L.NH))
         held[0, :4] = rng.normal(size=4) * [10, 1, 1, 1] + [25, 0, 0, 0]
         dc, rc = np.zeros((1, 6)), np.zeros((1, 12))
-        fill_time_cache(0.3, 0, p.ci, p.g[0], p.ref[0], p.dist[0], p.dsamp, dc, rc)
+        fill_time_cache(0.3, 0, p.ci, p.g[0], p.ref[0], p.dist[0], p.dsamp, dc, rc, np.full(len(p.ci), L.R_RUN))
         dc[0] = rng.normal(size=6)
         dx = np.zeros_like(x)
         vehicle_derivative(0, x, p.pp[0], p.mp[0], p.ci, p.g[0], dc, rc, held, dx, np.empty(64))

@@ -182,12 +182,13 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     chunk_steps : int, optional
         Steps per kernel call (default: all at once, or about 1/50 of the run with ``progress``).
     threads : int, optional
-        Threads to spread the runs over (default: numba's setting, ``NUMBA_NUM_THREADS``);
-        1, or a single run, runs on the calling thread.
+        Threads to spread the runs over (default: numba's setting, ``NUMBA_NUM_THREADS``).
+        A batch runs its runs on them. A single run with followers is split by formation
+        level (see :func:`formation_levels`): the leaders first, then their followers on
+        up to ``threads`` threads, with the same result to the last bit. 1 runs everything
+        on the calling thread, as the whole loop.
     """
     import numba
-
-    from .kernel import run_batch, run_one, scratch
 
     packed = pack(scenarios)
     s0 = scenarios[0]
@@ -195,20 +196,90 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     n = sim.n_steps
     nrec = n // sim.record_every + 1
     nb, nv = packed.x0.shape[:2]
-    x = packed.x0.copy()
-    held = np.zeros((nb, nv, L.NH))
-    # column-major recordings (run, vehicle, state, time): the kernel writes every sample (samples
-    # after a stop -> nan below); each SimResult sees its run through a (time, vehicle, state) view
-    rec_state = np.empty((nb, nv, L.NS, nrec))
-    rec_aux = np.empty((nb, nv, L.NA, nrec))
-    status = np.zeros((nb, 4), dtype=np.int64)
-    summ = np.zeros((nb, nv, L.NM))
-    summ[:, :, L.M_TOUT:L.M_TOUT + 3] = -1.0
-    method = 0 if sim.integrator is Integrator.RK4 else 1
     if chunk_steps is None:
         chunk_steps = max(1, n // 50) if progress is not None else n
+    rec_state = np.empty((nb, nv, L.NS, nrec))
+    rec_aux = np.empty((nb, nv, L.NA, nrec))
+    # a split run's threads are Python threads (the kernel releases the GIL): an explicit count is taken as given
+    n_threads = min(numba.config.NUMBA_NUM_THREADS, os.cpu_count() or 1) if threads is None else max(1, int(threads))
+    levels = formation_levels(packed.ci)
+    split = nb == 1 and n_threads > 1 and max(len(lv) for lv in levels) > 1
+    done = None
+    if split:
+        done = _run_split(packed, sim, rec_state, rec_aux, levels, n_threads, chunk_steps, progress)
+    if done is None:  # a batch, one thread, no level to share out, or a split run that diverged
+        done = _run_whole(packed, sim, rec_state, rec_aux, chunk_steps, progress, threads)
+    status, summ = done
+    time = np.arange(nrec) * sim.dt * sim.record_every
+    runs = []
+    for b, s in enumerate(scenarios):
+        st = status[b]
+        code = int(st[0])
+        message, t_div = "ok", None
+        if code != L.S_OK:
+            last = (int(st[1]) - 1) // sim.record_every  # the last row recorded before the failed step
+            rec_state[b, :, :, last + 1:] = np.nan
+            rec_aux[b, :, :, last + 1:] = np.nan
+            t_div = float(st[1] * sim.dt)
+            message = (f"{STATUS_TEXT[code]} at t = {t_div:.6g} s (step {int(st[1])}, dt = {sim.dt:g} s): "
+                       f"vehicle {s.vehicles[int(st[2])].name!r}, state {STATE_NAMES[int(st[3])]}")
+        runs.append(SimResult(time=time, vehicles=tuple(v.name for v in s.vehicles), state=rec_state[b].transpose(2, 0, 1),
+                              aux=rec_aux[b].transpose(2, 0, 1), config=resolved_config(s), seed=s.seed,
+                              status="ok" if code == L.S_OK else STATUS_TEXT[code], message=message,
+                              arm_lengths=packed.pp[b, :, L.P_L].copy(), diverged_at=t_div,
+                              summary=_summary(s, summ[b], t_div)))
+    return BatchResult(runs)
+
+
+def formation_levels(ci: np.ndarray) -> list[list[int]]:
+    """Vehicle indices by formation level: roots (no leader) first, then their followers, and so on.
+
+    A follower reads only its leader's leader-facing states
+    (:data:`formflight.layout.TAPE_STATES`), so the vehicles of one level are independent
+    once the level above has run.
+    """
+    leader = [int(j) for j in ci[:, L.I_LEADER]]
+    depth = [-1] * len(leader)
+    for i in range(len(leader)):
+        chain = []
+        j = i
+        while j >= 0 and depth[j] < 0:
+            chain.append(j)
+            j = leader[j]
+        d = -1 if j < 0 else depth[j]
+        for v in reversed(chain):
+            d += 1
+            depth[v] = d
+    return [[i for i in range(len(leader)) if depth[i] == d] for d in range(max(depth) + 1)]
+
+
+def _initial(packed: Packed) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Fresh (state, held outputs, status, online summary) for every run of ``packed``."""
+    nb, nv = packed.x0.shape[:2]
+    summ = np.zeros((nb, nv, L.NM))
+    summ[:, :, L.M_TOUT:L.M_TOUT + 3] = -1.0
+    return packed.x0.copy(), np.zeros((nb, nv, L.NH)), np.zeros((nb, 4), dtype=np.int64), summ
+
+
+def _no_tape(nv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roles, tape slots and tape of a call that simulates every vehicle."""
+    return np.full(nv, L.R_RUN, dtype=np.int64), np.full(nv, -1, dtype=np.int64), np.zeros((0, 4, 0, L.NT))
+
+
+def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, threads):
+    """Every run with all its vehicles in one kernel call per chunk: runs over threads for a batch."""
+    import numba
+
+    from .kernel import run_batch, run_one, scratch
+
+    n = sim.n_steps
+    nrec = rec_state.shape[-1]
+    nb, nv = packed.x0.shape[:2]
+    x, held, status, summ = _initial(packed)
+    method = 0 if sim.integrator is Integrator.RK4 else 1
     work = scratch(nb, nv, nrec)
     active = np.where(packed.ci[:, L.I_LEADER] >= 0, L.NS, L.POSE).astype(np.int64)
+    role, tslot, tape = _no_tape(nv)
     calling_thread = nb == 1 or threads == 1  # no thread pool to compile or start
     touch = None
     k_touch = n // 4  # the first chunk ends here when a second thread touches the later records
@@ -235,12 +306,12 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
                                 packed.dist[b], packed.dsamp, sim.dt, k0, k1, n, sim.control_every,
                                 sim.record_every, method, sim.divergence_bound, rec_state[b], rec_aux[b],
                                 status[b], summ[b], sim.summary_band, sim.steady_start, *(w[b] for w in work),
-                                active)
+                                active, role, tslot, tape)
             else:
                 run_batch(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist,
                           packed.dsamp, sim.dt, k0, k1, n, sim.control_every, sim.record_every, method,
                           sim.divergence_bound, rec_state, rec_aux, status, summ, sim.summary_band,
-                          sim.steady_start, *work, active)
+                          sim.steady_start, *work, active, role, tslot, tape)
             if progress is not None:
                 progress(k1 / n)
             if k1 >= n or np.all(status[:, 0] != L.S_OK):
@@ -250,25 +321,93 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
         if touch is not None:
             touch.join()
         numba.set_num_threads(saved_threads)
-    time = np.arange(nrec) * sim.dt * sim.record_every
-    runs = []
-    for b, s in enumerate(scenarios):
-        st = status[b]
-        code = int(st[0])
-        message, t_div = "ok", None
-        if code != L.S_OK:
-            last = (int(st[1]) - 1) // sim.record_every  # the last row recorded before the failed step
-            rec_state[b, :, :, last + 1:] = np.nan
-            rec_aux[b, :, :, last + 1:] = np.nan
-            t_div = float(st[1] * sim.dt)
-            message = (f"{STATUS_TEXT[code]} at t = {t_div:.6g} s (step {int(st[1])}, dt = {sim.dt:g} s): "
-                       f"vehicle {s.vehicles[int(st[2])].name!r}, state {STATE_NAMES[int(st[3])]}")
-        runs.append(SimResult(time=time, vehicles=tuple(v.name for v in s.vehicles), state=rec_state[b].transpose(2, 0, 1),
-                              aux=rec_aux[b].transpose(2, 0, 1), config=resolved_config(s), seed=s.seed,
-                              status="ok" if code == L.S_OK else STATUS_TEXT[code], message=message,
-                              arm_lengths=packed.pp[b, :, L.P_L].copy(), diverged_at=t_div,
-                              summary=_summary(s, summ[b], t_div)))
-    return BatchResult(runs)
+    return status, summ
+
+
+def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk_steps, progress):
+    """One formation run split by level (see :func:`formation_levels`), each level's vehicles
+    shared out over up to ``n_threads`` threads, one kernel call per group and chunk.
+
+    Each group's call simulates its vehicles (role R_RUN) with their leaders replayed from
+    the tape (R_REPLAY) that the level above wrote; it has its own state, held outputs,
+    status, summary and scratch, and records only its own vehicles' rows. Returns
+    ``(status, summary)`` of the run, or None when a group diverged: the caller then runs
+    the whole loop, so that the status names the first state of the whole run to fail
+    (a later level may stop earlier than the one above it).
+    """
+    import threading
+
+    from .kernel import run_one, scratch
+
+    n = sim.n_steps
+    nrec = rec_state.shape[-1]
+    nv = packed.x0.shape[1]
+    ci = packed.ci
+    method = 0 if sim.integrator is Integrator.RK4 else 1
+    leaders = sorted({int(j) for j in ci[:, L.I_LEADER] if j >= 0})
+    tslot = np.full(nv, -1, dtype=np.int64)
+    tslot[leaders] = np.arange(len(leaders))
+    tape = np.empty((n + 1, 4, len(leaders), L.NT))
+    _, _, status, summ = _initial(packed)
+    full_active = np.where(ci[:, L.I_LEADER] >= 0, L.NS, L.POSE).astype(np.int64)
+    groups = []  # per level: the groups of vehicle indices, each with its own call's arrays
+    for lv in levels:
+        parts = [lv[g::n_threads] for g in range(min(n_threads, len(lv)))]
+        level = []
+        for members in parts:
+            role = np.full(nv, L.R_SKIP, dtype=np.int64)
+            for i in members:
+                role[i] = L.R_RUN
+                if ci[i, L.I_LEADER] >= 0:
+                    role[ci[i, L.I_LEADER]] = L.R_REPLAY
+            active = np.where(role == L.R_RUN, full_active, 0).astype(np.int64)
+            xg, hg, sg, mg = _initial(packed)
+            level.append((members, role, active, xg[0], hg[0], sg[0], mg[0], [w[0] for w in scratch(1, nv, nrec)]))
+        groups.append(level)
+    # while the first level runs on one thread, a second touches the pages of the later levels' records
+    later = [i for lv in levels[1:] for i in lv]
+    touch = None
+    if len(groups[0]) == 1 and later and rec_state.nbytes + rec_aux.nbytes > FIRST_TOUCH_MIN_BYTES:
+        touch = _FirstTouch(tuple(rec_state[0, i] for i in later) + tuple(rec_aux[0, i] for i in later), 0)
+
+    def call(gr, k0, k1):
+        _, role, active, xg, hg, sg, mg, work = gr
+        if sg[0] == L.S_OK:
+            run_one(xg, hg, packed.pp[0], packed.mp[0], ci, packed.g[0], packed.ref[0], packed.dist[0], packed.dsamp,
+                    sim.dt, k0, k1, n, sim.control_every, sim.record_every, method, sim.divergence_bound,
+                    rec_state[0], rec_aux[0], sg, mg, sim.summary_band, sim.steady_start, *work, active, role,
+                    tslot, tape)
+
+    try:
+        finished = 0
+        for lv_index, level in enumerate(groups):
+            if lv_index == 1 and touch is not None:
+                touch.join()
+                touch = None
+            k0 = 0
+            while True:
+                k1 = min(n, k0 + chunk_steps)
+                helpers = [threading.Thread(target=call, args=(gr, k0, k1)) for gr in level[1:]]
+                for th in helpers:
+                    th.start()
+                call(level[0], k0, k1)  # the calling thread takes the first group
+                for th in helpers:
+                    th.join()
+                if any(gr[5][0] != L.S_OK for gr in level):
+                    return None
+                if progress is not None:
+                    progress((finished + len(levels[lv_index]) * k1 / n) / nv)
+                if k1 >= n:
+                    break
+                k0 = k1
+            finished += len(levels[lv_index])
+    finally:
+        if touch is not None:
+            touch.join()
+    for level in groups:
+        for members, _, _, _, _, _, mg, _ in level:
+            summ[0, members] = mg[members]
+    return status, summ
 
 
 def _summary(s: Scenario, summ: np.ndarray, t_div: float | None) -> dict[str, dict[str, object]]:

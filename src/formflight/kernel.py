@@ -40,11 +40,13 @@ NWK = 48  # scratch floats per call (wk[42:46]: the applied inputs)
 
 
 @jit_inline
-def fill_time_cache(t, hidx, ci, g, ref, dist, dsamp, dc, rc):
+def fill_time_cache(t, hidx, ci, g, ref, dist, dsamp, dc, rc, role):
     """Everything that depends on time only, once per distinct time: disturbances ``dc`` (V, 6) and
     trajectory references ``rc`` (V, 12) = pos(3), vel(3), acc(3), psi, psi', psi'' (followers: only
-    their altitude entries, from the root's z_d plus offset)."""
+    their altitude entries, from the root's z_d plus offset); for the vehicles simulated in this call."""
     for i in range(ci.shape[0]):
+        if role[i] != L.R_RUN:
+            continue
         for j in range(6):
             dc[i, j] = true_disturbance(t, hidx, i, dist, dsamp, j)
         # one call site with a run-time axis: literal axes would compile one axis_eval each
@@ -342,7 +344,7 @@ def copy2(src, dst):
 
 
 @jit_inline
-def flush_records(stage, dst, ir0, n):
+def flush_records(stage, dst, ir0, n, role):
     """``dst[:, :, ir0 + r] = stage[r]`` for the ``n`` staged records ``r < n``.
 
     The recordings are column-major, (V, width, time), so each recorded signal is one
@@ -355,15 +357,19 @@ def flush_records(stage, dst, ir0, n):
     than recording its end points only.
     """
     for i in range(dst.shape[0]):
+        if role[i] != L.R_RUN:  # another call records it (and may be writing its rows now)
+            continue
         for j in range(dst.shape[1]):
             for r in range(n):
                 dst[i, j, ir0 + r] = stage[r, i, j]
 
 
 @jit
-def summarise(t, X, aux, summ, band, t_steady):
+def summarise(t, X, aux, summ, band, t_steady, role):
     """Update the online summary (:data:`formflight.layout.M_TOUT` ...) after a controller update."""
     for i in range(X.shape[0]):
+        if role[i] != L.R_RUN:
+            continue
         e2 = 0.0
         for a in range(3):
             e = X[i, a] - aux[i, L.A_RP + a]
@@ -413,16 +419,34 @@ def locate_divergence(X, bound, step, status):
 
 
 @jit_inline
-def derivative_all(X, pp, mp, ci, g, dc, rc, held, dX, wk):
-    """Rates of every vehicle's closed-loop state."""
+def derivative_all(X, pp, mp, ci, g, dc, rc, held, dX, wk, role):
+    """Rates of the closed-loop state of every vehicle simulated in this call."""
     for i in range(X.shape[0]):
-        vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk)
+        if role[i] == L.R_RUN:
+            vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk)
 
 
 @jit_inline
-def update_all(X, mp, ci, g, dc, rc, held, aux, wk):
+def update_all(X, mp, ci, g, dc, rc, held, aux, wk, role):
     for i in range(X.shape[0]):
-        vehicle_update(i, X, mp, ci, g, dc, rc, held, aux, wk)
+        if role[i] == L.R_RUN:
+            vehicle_update(i, X, mp, ci, g, dc, rc, held, aux, wk)
+
+
+@jit_inline
+def tape_exchange(k, st, Y, role, tslot, tape):
+    """The leader-facing states at step k, RK4 stage st (``Y``: the state X at st = 0, the stage
+    state after): a vehicle simulated here with a tape slot writes them to ``tape[k, st, slot]``,
+    a replayed leader has them read back into ``Y`` (see :func:`run_one`)."""
+    for i in range(Y.shape[0]):
+        slot = tslot[i]
+        if slot >= 0:
+            if role[i] == L.R_RUN:
+                for q in range(L.NT):
+                    tape[k, st, slot, q] = Y[i, L.TAPE_STATES[q]]
+            elif role[i] == L.R_REPLAY:
+                for q in range(L.NT):
+                    Y[i, L.TAPE_STATES[q]] = tape[k, st, slot, q]
 
 
 @intrinsic
@@ -453,7 +477,7 @@ def borrow(typingctx, arr):
 @jit
 def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
             bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, stage_state,
-            stage_aux, active):
+            stage_aux, active, role, tslot, tape):
     """Advance one run from global step k0 to k1 (records at multiples of rec_every, k1 included if final).
 
     Each inlined piece (time cache, controller update, derivative) has a single call site,
@@ -467,6 +491,14 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
     inlined pieces take of them carry no reference counts, whether the caller is Python
     (single runs, one call per run) or :func:`run_batch`'s threads (where numba's own
     slices are already without them). One compiled function serves both.
+
+    ``role[i]`` (:data:`formflight.layout.R_RUN` ...) says whether vehicle i is simulated in
+    this call; a follower reads nothing of its leader but the leader-facing states
+    (:data:`formflight.layout.TAPE_STATES`), so a formation run can be split by level: a
+    call that simulates the leaders writes those states at every step and stage to ``tape``
+    (slot ``tslot[i]`` >= 0), a later call simulates their followers with the leaders
+    replayed from it. Every value a vehicle computes is then the one the whole run computes.
+    A batch passes every role R_RUN, every slot -1 and an empty tape.
     """
     X, held, pp, mp, ci, g, ref, dist = borrow(X), borrow(held), borrow(pp), borrow(mp), borrow(ci), borrow(g), \
         borrow(ref), borrow(dist)
@@ -474,7 +506,9 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
         borrow(summ)
     wk, aux, held_scratch, kk, xs, dc, rc, active = borrow(wk), borrow(aux), borrow(held_scratch), borrow(kk), \
         borrow(xs), borrow(dc), borrow(rc), borrow(active)
-    stage_state, stage_aux = borrow(stage_state), borrow(stage_aux)
+    stage_state, stage_aux, role, tslot, tape = borrow(stage_state), borrow(stage_aux), borrow(role), \
+        borrow(tslot), borrow(tape)
+    taped = tape.shape[0] > 0
     nv = X.shape[0]
     n_stage = 4 if method == 0 else 1
     n_times = 3 if method == 0 else 1
@@ -486,19 +520,21 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
             break
         t = k * dt
         hidx = 2 * k
+        if taped:
+            tape_exchange(k, 0, X, role, tslot, tape)
         for c in range(1 if have_now else 0, n_times):  # t, t + dt/2, t + dt
             # (k + c/2) dt, not t + c dt/2: the t + dt entry reused at the next step is then exactly
             # that step's t, so where a call's chunk of steps begins changes no bit of the run
-            fill_time_cache((k + 0.5 * c) * dt, hidx + c, ci, g, ref, dist, dsamp, dc[c], rc[c])
+            fill_time_cache((k + 0.5 * c) * dt, hidx + c, ci, g, ref, dist, dsamp, dc[c], rc[c], role)
         control = k % ctrl_every == 0
         record = k % rec_every == 0
         if control or record:
             if not control:  # a recording between updates: evaluate the law without applying it
                 copy2(held, held_scratch)
             target = held if control else held_scratch
-            update_all(X, mp, ci, g, dc[0], rc[0], target, aux, wk)
+            update_all(X, mp, ci, g, dc[0], rc[0], target, aux, wk, role)
             if control:
-                summarise(t, X, aux, summ, band, t_steady)
+                summarise(t, X, aux, summ, band, t_steady, role)
             if record:
                 if not control:
                     for i in range(nv):
@@ -515,8 +551,8 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
                 copy2(aux, stage_aux[pending])
                 pending += 1
                 if pending == stage_state.shape[0]:
-                    flush_records(stage_state, rec_state, ir0, pending)
-                    flush_records(stage_aux, rec_aux, ir0, pending)
+                    flush_records(stage_state, rec_state, ir0, pending, role)
+                    flush_records(stage_aux, rec_aux, ir0, pending, role)
                     pending = 0
         if k == nsteps:
             break
@@ -530,7 +566,9 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
                 for i in range(nv):
                     for j in range(active[i]):
                         xs[i, j] = X[i, j] + h * kk[st - 1, i, j]
-            derivative_all(xs, pp, mp, ci, g, dc[tc], rc[tc], held, kk[st], wk)
+                if taped:
+                    tape_exchange(k, st, xs, role, tslot, tape)
+            derivative_all(xs, pp, mp, ci, g, dc[tc], rc[tc], held, kk[st], wk, role)
         if method == 0:
             for i in range(nv):
                 for j in range(active[i]):
@@ -546,8 +584,8 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
             locate_divergence(X, bound, k + 1, status)
             break
     if pending > 0:  # the records still staged (end of the call, or a divergence)
-        flush_records(stage_state, rec_state, ir0, pending)
-        flush_records(stage_aux, rec_aux, ir0, pending)
+        flush_records(stage_state, rec_state, ir0, pending, role)
+        flush_records(stage_aux, rec_aux, ir0, pending, role)
 
 
 #: Records staged per block before they are written to the column-major recordings.
@@ -566,7 +604,7 @@ def scratch(nb, nv, nrec):
 @jit_parallel
 def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
               bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, stage_state,
-              stage_aux, active):
+              stage_aux, active, role, tslot, tape):
     """Advance every run of the batch (threads over runs); runs that diverged are left as they are.
 
     Inside the parallel loop numba hands run_one its array slices without reference
@@ -577,5 +615,5 @@ def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl
             run_one(X[b], held[b], pp[b], mp[b], ci, g[b], ref[b], dist[b], dsamp, dt, k0, k1, nsteps,
                     ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b], summ[b], band,
                     t_steady, wk[b], aux[b], held_scratch[b], kk[b], xs[b], dc[b], rc[b], stage_state[b],
-                    stage_aux[b], active)
+                    stage_aux[b], active, role, tslot, tape)
 

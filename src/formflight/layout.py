@@ -144,3 +144,13 @@ M_ATTMAX = 6  # max roll/pitch error norm for t >= t_steady
 M_U1PK = 7  # peak thrust
 M_TQPK = 8  # 3: peak |u2|, |u3|, |u4|
 NM = 11
+
+# roles of a vehicle in one kernel call (a single formation run can be split by formation level
+# into sub-runs on several threads: see formflight.engine and kernel.run_one)
+R_SKIP = 0  # not part of this call: neither updated, integrated, nor recorded
+R_RUN = 1  # simulated here (and, with a tape slot, its leader-facing states written to the tape)
+R_REPLAY = 2  # a leader simulated in an earlier call: its leader-facing states are read from the tape
+#: Leader-facing states: what a follower reads of its leader (x, y, psi in (7); x', y', psi'
+#: in the formation law's feed-forward). Tape row q holds state TAPE_STATES[q].
+TAPE_STATES = (0, 1, 5, 6, 7, 11)
+NT = 6

@@ -54,6 +54,7 @@ class TrackingController:
         self.command_filter = command_filter or CommandFilter()
         self._mp = np.array([params.packed()])
         self._ci = np.zeros((1, L.NI), dtype=np.int64)
+        self._role = np.full(1, L.R_RUN, dtype=np.int64)  # the kernel's time cache: this one vehicle
         self._ci[0, L.I_KIND] = self.config.kind.code
         self._ci[0, L.I_OBS] = 1 if self.config.use_observer else 0
         self._ci[0, L.I_FILT] = L.F_LINEAR if self.command_filter.kind is FilterKind.LINEAR else L.F_LEVANT
@@ -115,7 +116,7 @@ class TrackingController:
         rows, t_ref = self._reference_rows(t, reference)
         dc = np.zeros((1, 6))
         rc = np.zeros((1, 12))
-        fill_time_cache(t_ref, 0, self._ci, self._g, rows, self._dist, self._dsamp, dc, rc)
+        fill_time_cache(t_ref, 0, self._ci, self._g, rows, self._dist, self._dsamp, dc, rc, self._role)
         if self._t is None:
             self._x[0, :12] = x
             self._x[0, L.XHAT:L.XHAT + 6] = x[6:12]
