@@ -324,16 +324,23 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
     return status, summ
 
 
-def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk_steps, progress):
-    """One formation run split by level (see :func:`formation_levels`), each level's vehicles
-    shared out over up to ``n_threads`` threads, one kernel call per group and chunk.
+#: A split run advances in this many chunks, so that followers run at most one chunk behind their leaders.
+SPLIT_CHUNKS = 64
 
-    Each group's call simulates its vehicles (role R_RUN) with their leaders replayed from
-    the tape (R_REPLAY) that the level above wrote; it has its own state, held outputs,
-    status, summary and scratch, and records only its own vehicles' rows. Returns
-    ``(status, summary)`` of the run, or None when a group diverged: the caller then runs
-    the whole loop, so that the status names the first state of the whole run to fail
-    (a later level may stop earlier than the one above it).
+
+def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk_steps, progress):
+    """One formation run split into groups of vehicles by level (see :func:`formation_levels`),
+    each level's vehicles shared out over up to ``n_threads`` groups, every group on its own thread.
+
+    A group's kernel call simulates its vehicles (role R_RUN) with their leaders replayed
+    (R_REPLAY) from the tape that the groups above write; it has its own state, held
+    outputs, status, summary and scratch, and records only its own vehicles' rows. The
+    groups advance chunk by chunk, a group's chunk as soon as the groups of its leaders
+    have finished theirs: the levels run concurrently, pipelined (the paper's leader and two
+    followers: three threads sharing two cores). Returns ``(status, summary)`` of the run,
+    or None when a group diverged: the caller then runs the whole loop, so that the status
+    names the first state of the whole run to fail (a later level may stop earlier than
+    the one above it).
     """
     import threading
 
@@ -344,69 +351,75 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     nv = packed.x0.shape[1]
     ci = packed.ci
     method = 0 if sim.integrator is Integrator.RK4 else 1
+    chunk = max(1, min(chunk_steps, -(-n // SPLIT_CHUNKS)))
     leaders = sorted({int(j) for j in ci[:, L.I_LEADER] if j >= 0})
     tslot = np.full(nv, -1, dtype=np.int64)
     tslot[leaders] = np.arange(len(leaders))
     tape = np.empty((n + 1, 4, len(leaders), L.NT))
     _, _, status, summ = _initial(packed)
     full_active = np.where(ci[:, L.I_LEADER] >= 0, L.NS, L.POSE).astype(np.int64)
-    groups = []  # per level: the groups of vehicle indices, each with its own call's arrays
+    group_of = np.full(nv, -1)
+    groups = []
     for lv in levels:
-        parts = [lv[g::n_threads] for g in range(min(n_threads, len(lv)))]
-        level = []
-        for members in parts:
+        for g in range(min(n_threads, len(lv))):
+            members = lv[g::n_threads]
             role = np.full(nv, L.R_SKIP, dtype=np.int64)
+            role[members] = L.R_RUN
+            upstream = sorted({int(group_of[ci[i, L.I_LEADER]]) for i in members if ci[i, L.I_LEADER] >= 0})
             for i in members:
-                role[i] = L.R_RUN
                 if ci[i, L.I_LEADER] >= 0:
                     role[ci[i, L.I_LEADER]] = L.R_REPLAY
-            active = np.where(role == L.R_RUN, full_active, 0).astype(np.int64)
+            group_of[members] = len(groups)
             xg, hg, sg, mg = _initial(packed)
-            level.append((members, role, active, xg[0], hg[0], sg[0], mg[0], [w[0] for w in scratch(1, nv, nrec)]))
-        groups.append(level)
-    # while the first level runs on one thread, a second touches the pages of the later levels' records
-    later = [i for lv in levels[1:] for i in lv]
-    touch = None
-    if len(groups[0]) == 1 and later and rec_state.nbytes + rec_aux.nbytes > FIRST_TOUCH_MIN_BYTES:
-        touch = _FirstTouch(tuple(rec_state[0, i] for i in later) + tuple(rec_aux[0, i] for i in later), 0)
+            groups.append({"members": members, "upstream": upstream, "role": role,
+                           "active": np.where(role == L.R_RUN, full_active, 0).astype(np.int64),
+                           "x": xg[0], "held": hg[0], "status": sg[0], "summ": mg[0],
+                           "work": [w[0] for w in scratch(1, nv, nrec)]})
+    done = [0] * len(groups)  # steps each group has finished
+    failed = []  # a group that diverged, or an exception raised in a group's thread
+    cond = threading.Condition()
 
-    def call(gr, k0, k1):
-        _, role, active, xg, hg, sg, mg, work = gr
-        if sg[0] == L.S_OK:
-            run_one(xg, hg, packed.pp[0], packed.mp[0], ci, packed.g[0], packed.ref[0], packed.dist[0], packed.dsamp,
-                    sim.dt, k0, k1, n, sim.control_every, sim.record_every, method, sim.divergence_bound,
-                    rec_state[0], rec_aux[0], sg, mg, sim.summary_band, sim.steady_start, *work, active, role,
-                    tslot, tape)
+    def advance(gi: int) -> None:
+        gr = groups[gi]
+        try:
+            for k0 in range(0, n, chunk):
+                k1 = min(n, k0 + chunk)
+                with cond:
+                    cond.wait_for(lambda k1=k1: failed or all(done[u] >= k1 for u in gr["upstream"]))
+                    if failed:
+                        return
+                run_one(gr["x"], gr["held"], packed.pp[0], packed.mp[0], ci, packed.g[0], packed.ref[0],
+                        packed.dist[0], packed.dsamp, sim.dt, k0, k1, n, sim.control_every, sim.record_every,
+                        method, sim.divergence_bound, rec_state[0], rec_aux[0], gr["status"], gr["summ"],
+                        sim.summary_band, sim.steady_start, *gr["work"], gr["active"], gr["role"], tslot, tape)
+                with cond:
+                    if gr["status"][0] != L.S_OK:
+                        failed.append(gi)
+                    done[gi] = k1
+                    cond.notify_all()
+        except BaseException as exc:  # surfaced on the calling thread
+            with cond:
+                failed.append(exc)
+                cond.notify_all()
 
-    try:
-        finished = 0
-        for lv_index, level in enumerate(groups):
-            if lv_index == 1 and touch is not None:
-                touch.join()
-                touch = None
-            k0 = 0
-            while True:
-                k1 = min(n, k0 + chunk_steps)
-                helpers = [threading.Thread(target=call, args=(gr, k0, k1)) for gr in level[1:]]
-                for th in helpers:
-                    th.start()
-                call(level[0], k0, k1)  # the calling thread takes the first group
-                for th in helpers:
-                    th.join()
-                if any(gr[5][0] != L.S_OK for gr in level):
-                    return None
-                if progress is not None:
-                    progress((finished + len(levels[lv_index]) * k1 / n) / nv)
-                if k1 >= n:
-                    break
-                k0 = k1
-            finished += len(levels[lv_index])
-    finally:
-        if touch is not None:
-            touch.join()
-    for level in groups:
-        for members, _, _, _, _, _, mg, _ in level:
-            summ[0, members] = mg[members]
+    threads = [threading.Thread(target=advance, args=(gi,), daemon=True) for gi in range(len(groups))]
+    for th in threads:
+        th.start()
+    total = n * nv
+    with cond:  # the calling thread reports progress while the groups run
+        while not failed and min(done) < n:
+            cond.wait()
+            if progress is not None:
+                progress(sum(done[g] * len(gr["members"]) for g, gr in enumerate(groups)) / total)
+    for th in threads:
+        th.join()
+    for f in failed:
+        if isinstance(f, BaseException):
+            raise f
+    if failed:
+        return None
+    for gr in groups:
+        summ[0, gr["members"]] = gr["summ"][gr["members"]]
     return status, summ
 
 
