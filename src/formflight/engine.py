@@ -3,7 +3,11 @@
 ``simulate(scenario)`` runs one scenario; ``simulate_batch(scenarios)`` runs many
 scenarios of the same shape (same vehicles, formation topology and engine
 settings; parameters, gains, initial states, references and disturbances may
-differ) together on a batch axis, threads over runs.
+differ) together on a batch axis, threads over runs. A single formation run with
+followers is split by formation level instead: a follower reads nothing of its leader
+but six leader-facing states, which the leader's kernel call writes to a tape at every
+step and RK4 stage, so the levels run on their own threads, pipelined chunk by chunk,
+with every value bit-for-bit what the whole loop computes.
 """
 
 from __future__ import annotations
@@ -444,9 +448,14 @@ def _summary(s: Scenario, summ: np.ndarray, t_div: float | None) -> dict[str, di
     return out
 
 
-def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = None) -> SimResult:
-    """Run one scenario; the result's ``status``/``message`` say whether (and where) it diverged."""
-    return simulate_batch([scenario], progress=progress).runs[0]
+def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = None,
+             threads: int | None = None) -> SimResult:
+    """Run one scenario; the result's ``status``/``message`` say whether (and where) it diverged.
+
+    A formation with followers runs its levels on several threads (``threads``, as in
+    :func:`simulate_batch`; 1: the calling thread only), with the same result to the last bit.
+    """
+    return simulate_batch([scenario], progress=progress, threads=threads).runs[0]
 
 
 def resolved_config(s: Scenario) -> dict:
