@@ -335,7 +335,7 @@ def vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk):
     # a leader's formation states (POSE onwards) are not integrated (see ``active`` in run_one)
 
 
-@jit_inline
+@jit
 def copy2(src, dst):
     """``dst[:, :] = src`` as a plain loop (numba's generic slice assignment costs seconds to compile)."""
     for i in range(src.shape[0]):
@@ -343,7 +343,7 @@ def copy2(src, dst):
             dst[i, j] = src[i, j]
 
 
-@jit_inline
+@jit
 def flush_records(stage, dst, ir0, n, role):
     """``dst[:, :, ir0 + r] = stage[r]`` for the ``n`` staged records ``r < n``.
 
@@ -391,7 +391,7 @@ def summarise(t, X, aux, summ, band, t_steady, role):
             summ[i, L.M_ATTMAX] = max(summ[i, L.M_ATTMAX], math.sqrt(ea))
 
 
-@jit_inline
+@jit
 def state_ok(X, bound, active):
     """True when every integrated state is finite and within the bound (a branch-free scan)."""
     nan_probe = 0.0
@@ -418,22 +418,7 @@ def locate_divergence(X, bound, step, status):
                 return
 
 
-@jit_inline
-def derivative_all(X, pp, mp, ci, g, dc, rc, held, dX, wk, role):
-    """Rates of the closed-loop state of every vehicle simulated in this call."""
-    for i in range(X.shape[0]):
-        if role[i] == L.R_RUN:
-            vehicle_derivative(i, X, pp, mp, ci, g, dc, rc, held, dX, wk)
-
-
-@jit_inline
-def update_all(X, mp, ci, g, dc, rc, held, aux, wk, role):
-    for i in range(X.shape[0]):
-        if role[i] == L.R_RUN:
-            vehicle_update(i, X, mp, ci, g, dc, rc, held, aux, wk)
-
-
-@jit_inline
+@jit
 def tape_exchange(k, st, Y, role, tslot, tape):
     """The leader-facing states at step k, RK4 stage st (``Y``: the state X at st = 0, the stage
     state after): a vehicle simulated here with a tape slot writes them to ``tape[k, st, slot]``,
@@ -532,7 +517,9 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
             if not control:  # a recording between updates: evaluate the law without applying it
                 copy2(held, held_scratch)
             target = held if control else held_scratch
-            update_all(X, mp, ci, g, dc[0], rc[0], target, aux, wk, role)
+            for i in range(nv):
+                if role[i] == L.R_RUN:
+                    vehicle_update(i, X, mp, ci, g, dc[0], rc[0], target, aux, wk)
             if control:
                 summarise(t, X, aux, summ, band, t_steady, role)
             if record:
@@ -568,7 +555,12 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
                         xs[i, j] = X[i, j] + h * kk[st - 1, i, j]
                 if taped:
                     tape_exchange(k, st, xs, role, tslot, tape)
-            derivative_all(xs, pp, mp, ci, g, dc[tc], rc[tc], held, kk[st], wk, role)
+            dX = kk[st]
+            dct = dc[tc]
+            rct = rc[tc]
+            for i in range(nv):
+                if role[i] == L.R_RUN:
+                    vehicle_derivative(i, xs, pp, mp, ci, g, dct, rct, held, dX, wk)
         if method == 0:
             for i in range(nv):
                 for j in range(active[i]):
