@@ -99,7 +99,7 @@ def attitude_from_virtual(ux, uy, uz, psi_d, m, g, tilt_max, uz_floor):
     return (u1, phi_d, theta_d)
 
 
-@jit_inline
+@jit
 def drift(x, p, out):
     """The drift f(x) of the compact form (5), written into ``out[0:6]``.
 
@@ -131,7 +131,7 @@ def input_gain(p, out):
     out[5] = p[L.P_BZ]
 
 
-@jit_inline
+@jit
 def input_acceleration(rx, ry, rz, u, p, out):
     """``b u`` of (5) for delivered inputs ``u = [u1, u2, u3, u4]`` into ``out[0:6]``.
 

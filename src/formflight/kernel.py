@@ -62,7 +62,7 @@ def fill_time_cache(t, hidx, ci, g, ref, dist, dsamp, dc, rc, role):
                 rc[i, k + 2 * stride] = acc
 
 
-@jit_inline
+@jit
 def reference_at(i, X, ci, held, rc, r):
     """Reference of vehicle i into ``r[0:12]``: pos(3), vel(3), acc(3), psi, psi', psi''.
 
@@ -99,7 +99,7 @@ def reference_at(i, X, ci, held, rc, r):
     r[11] = dw
 
 
-@jit_inline
+@jit
 def channel_errors(x, r, j):
     """Tracking errors ``(e1, e2)`` of channel j of state ``x`` against the reference ``r`` of
     :func:`reference_at`: position rows against the trajectory, roll and pitch against the
