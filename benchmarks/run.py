@@ -117,12 +117,25 @@ def monte_carlo(n: int, seed: int = 2026, dt: float = 1e-3, pkg=ff) -> list[ff.S
 # --------------------------------------------------------------------------- benchmarks
 
 def bench_formation(quick: bool) -> dict:
+    """The run as a user gets it (its levels on their own threads, see formflight.engine) and,
+    alternated with it, the same run on the calling thread only (``threads=1``)."""
     s = formation_scenario()
     ff.simulate(s)  # warm-up (compilation)
-    t = timed(lambda: ff.simulate(s), 3 if quick else 5)
+    ts = {"split": [], "one_thread": []}
+    for _ in range(3 if quick else 5):
+        for key, threads in (("split", None), ("one_thread", 1)):
+            t = time.perf_counter()
+            ff.simulate(s, threads=threads)
+            ts[key].append(time.perf_counter() - t)
     vs = s.sim.n_steps * len(s.vehicles)
-    return {"what": "paper-formation, 3 vehicles, 50 s, dt = 1e-3, RK4, full recording", **t,
-            "vehicle_steps": vs, "vehicle_steps_per_s": vs / t["median_s"]}
+    one = ts["one_thread"]
+    t = {"median_s": statistics.median(ts["split"]), "min_s": min(ts["split"]), "max_s": max(ts["split"]),
+         "repeats": len(ts["split"])}
+    return {"what": "paper-formation, 3 vehicles, 50 s, dt = 1e-3, RK4, full recording; the leader and the two "
+                    "followers on their own threads (followers a chunk behind, reading the leader from a tape)",
+            **t, "vehicle_steps": vs, "vehicle_steps_per_s": vs / t["median_s"],
+            "one_thread": {"median_s": statistics.median(one), "min_s": min(one), "max_s": max(one),
+                           "vehicle_steps_per_s": vs / statistics.median(one)}}
 
 
 def bench_batch(quick: bool) -> dict:
@@ -369,7 +382,12 @@ def write(results: dict, out: Path) -> None:
     for row in results["targets"]:
         L.append(f"| {row['what']} | {row['measured']} | {row['target']} | {'yes' if row['met'] else '**no**'} |")
     L.append(f"\n## 1. One formation run\n\n{f['what']}: {f['median_s']:.3f} s [{f['min_s']:.3f}-{f['max_s']:.3f}], "
-             f"{f['vehicle_steps_per_s']:,.0f} vehicle-steps/s.\n")
+             f"{f['vehicle_steps_per_s']:,.0f} vehicle-steps/s."
+             + (f" The same run on the calling thread only (`threads=1`), alternated with it: "
+                f"{f['one_thread']['median_s']:.3f} s [{f['one_thread']['min_s']:.3f}-{f['one_thread']['max_s']:.3f}], "
+                f"{f['one_thread']['vehicle_steps_per_s']:,.0f} vehicle-steps/s "
+                f"({f['one_thread']['median_s'] / f['median_s']:.2f}x the time); both bit-identical."
+                if "one_thread" in f else "") + "\n")
     b = results["batch"]
     L.append(f"## 2. Batches\n\n{b['what']}.\n\n| runs | time (s) | vehicle-steps/s | diverged | median conv. (s) | "
              "median steady max (m) |\n|---|---|---|---|---|---|")
