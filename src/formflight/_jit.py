@@ -28,10 +28,13 @@ def jit_parallel(fn):
     """Compile the batch driver: threads over runs (``prange``), cached on disk."""
     return numba.njit(parallel=True, **OPTIONS)(fn)
 
-#: The per-stage pieces of the kernel (time cache, controller update, derivative, state scan,
-#: the drift of (5)): inlined in numba's IR, so their many array arguments cost no call.
-#: Measured: nothing inlined 0.93M vehicle-steps/s on the batch; these inlined 2.0M with a
-#: 7.8 s compile; every helper inlined 2.0M but 8.9 s (each inlining copies the callee's IR).
+#: The three large per-stage pieces of the kernel (time cache, controller update, derivative):
+#: inlined in numba's IR, so their many array arguments cost no call. Measured: nothing
+#: inlined 0.93M vehicle-steps/s on the batch; these inlined 2.0M with a 7.8 s compile;
+#: every helper inlined 2.0M but 8.9 s (each inlining deep-copies the callee's IR, nested
+#: callees again at every level). Small helpers are plain compiled calls, which LLVM
+#: inlines itself: moving seven of them out of IR inlining took about 15% off the compile
+#: with no change in speed (docs/performance.md).
 jit_inline = numba.njit(inline="always", **OPTIONS)
 
 

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from . import layout as L
-from ._jit import jit, jit_inline
+from ._jit import jit
 
 
 @jit
