@@ -304,3 +304,20 @@ def test_small_actuator_lag_still_flies_the_circle():
     t = res.time
     assert np.max(np.abs(res.signal("position_error", 0)[t >= 10])) < 1e-3
     assert np.max(np.abs(res.signal("observer_error", 0)[t >= 10])) < 0.05
+
+
+def test_study_variants_run_concurrently_as_alone():
+    """A study's variants on two threads give exactly the runs of one thread (no tolerance), and
+    the progress reports rise to 1."""
+    from formflight.experiment import run_study
+    from formflight.scenario_file import load
+
+    sf = load("paper-circle", {"sim.t_final": 1.0})
+    seen = []
+    alone = run_study(sf, "equal-gains", threads=1)
+    together = run_study(sf, "equal-gains", progress=seen.append, threads=2)
+    assert list(alone.results) == list(together.results) and len(alone.results) > 1
+    for label, r in alone.results.items():
+        assert np.array_equal(r.state, together.results[label].state)
+        assert np.array_equal(r.aux, together.results[label].aux)
+    assert seen[-1] == 1.0 and all(a <= b for a, b in zip(seen, seen[1:]))

@@ -13,6 +13,7 @@ Rules (the paper gives no baseline gains; equations.md shows the verdicts move w
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -119,17 +120,39 @@ def variants(sf: ScenarioFile, rule: str | None = None) -> list[Variant]:
 
 
 def run_study(sf: ScenarioFile, rule: str | None = None,
-              progress: Callable[[float], None] | None = None) -> Study:
-    """Run every variant of a scenario file, one after the other (variants differ in controller kind,
-    which a batch shares, so they cannot share a batch)."""
+              progress: Callable[[float], None] | None = None, threads: int | None = None) -> Study:
+    """Run every variant of a scenario file (variants differ in controller kind, which a batch
+    shares, so they cannot share a batch).
+
+    The variants run concurrently on up to ``threads`` threads (default: the CPU count; the
+    kernel releases the GIL), each exactly as it would alone; ``progress`` gets the mean of
+    their completed fractions.
+    """
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
     vs = variants(sf, rule)
     study = Study(sf.name, rule or sf.baseline_rule, vs)
-    for k, v in enumerate(vs):
-        def prog(x: float, k: int = k) -> None:
-            if progress is not None:
-                progress((k + x) / len(vs))
+    n_threads = min(len(vs), max(1, threads if threads is not None else (os.cpu_count() or 1)))
+    done = [0.0] * len(vs)
+    lock = threading.Lock()
 
-        study.results[v.label] = simulate(v.scenario, progress=prog if progress else None)
+    def prog(x: float, k: int) -> None:
+        with lock:  # one report at a time, whichever thread finished a chunk
+            done[k] = x
+            progress(sum(done) / len(vs))  # type: ignore[misc]
+
+    def one(k: int) -> SimResult:
+        p = (lambda x: prog(x, k)) if progress is not None else None
+        return simulate(vs[k].scenario, progress=p)
+
+    if n_threads == 1:
+        results = [one(k) for k in range(len(vs))]
+    else:
+        with ThreadPoolExecutor(max_workers=n_threads) as pool:
+            results = list(pool.map(one, range(len(vs))))
+    for v, r in zip(vs, results):
+        study.results[v.label] = r
     return study
 
 
