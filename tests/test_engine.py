@@ -1,5 +1,6 @@
 """The closed loop: the paper's experiment-1 claims the prototype confirmed, step halving, batching, divergence."""
 
+import json
 import math
 
 import numpy as np
@@ -112,19 +113,32 @@ def test_formation_levels():
     assert formation_levels(pack([chain_formation()]).ci) == [[0], [1, 3], [2]]
 
 
-@pytest.mark.parametrize("variant", ["paper", "chain", "chain-euler-held"])
+def split_variant(name: str) -> ff.Scenario:
+    s = formation_scenario(t_final=2.0)
+    lead, f1, f2 = s.vehicles
+    wave = ff.from_function(lambda t: 0.3 * math.sin(2.0 * t))
+    return {"paper": lambda: s, "chain": chain_formation,
+            "chain-euler-held": lambda: chain_formation(integrator="euler", control_every=3, record_every=2),
+            "leader-listed-last": lambda: s.replace(vehicles=(f2, f1, lead)),
+            "levant-lag-user-function": lambda: s.replace(vehicles=(
+                lead.replace(actuator_lag=0.02, disturbance=wave), f1.replace(actuator_lag=0.02), f2)).with_sim(
+                command_filter=ff.CommandFilter(kind="levant"))}[name]()
+
+
+@pytest.mark.parametrize("variant", ["paper", "chain", "chain-euler-held", "leader-listed-last",
+                                     "levant-lag-user-function"])
 def test_level_split_run_equals_the_whole_loop(monkeypatch, variant):
     """A single formation run split by level over two threads (leaders first, their followers
     reading them from the tape) is the whole loop's run to the last bit: recordings and online
-    summary exactly equal (no tolerance), chunked or not, with the later levels' recordings first
-    touched by a second thread while the first level runs (forced on for these short runs).
-    The split path is checked to have run."""
+    summary exactly equal (no tolerance), chunked or not. Variants: the paper's formation; a
+    follower that leads; Euler with a held controller and decimated records; the leader listed
+    after its followers; the Levant filter, actuator lag and a sampled user disturbance on the
+    leader. The split path is checked to have run."""
     from formflight import engine
 
     monkeypatch.setattr(engine, "FIRST_TOUCH_MIN_BYTES", 0)
 
-    s = {"paper": lambda: formation_scenario(t_final=2.0), "chain": chain_formation,
-         "chain-euler-held": lambda: chain_formation(integrator="euler", control_every=3, record_every=2)}[variant]()
+    s = split_variant(variant)
     calls = []
     real = engine._run_split
     monkeypatch.setattr(engine, "_run_split", lambda *a: calls.append(1) or real(*a))
@@ -134,7 +148,7 @@ def test_level_split_run_equals_the_whole_loop(monkeypatch, variant):
         split = ff.simulate_batch([s], threads=2, chunk_steps=chunk)[0]
         assert whole.ok and split.ok
         assert np.array_equal(split.state, whole.state) and np.array_equal(split.aux, whole.aux)
-        assert split.summary == whole.summary
+        assert json.dumps(split.summary) == json.dumps(whole.summary)  # (NaN, where not converged, != NaN)
     assert len(calls) == 2
 
 
