@@ -128,15 +128,14 @@ def split_variant(name: str) -> ff.Scenario:
 @pytest.mark.parametrize("variant", ["paper", "chain", "chain-euler-held", "leader-listed-last",
                                      "levant-lag-user-function"])
 def test_level_split_run_equals_the_whole_loop(monkeypatch, variant):
-    """A single formation run split by level over two threads (leaders first, their followers
-    reading them from the tape) is the whole loop's run to the last bit: recordings and online
-    summary exactly equal (no tolerance), chunked or not. Variants: the paper's formation; a
-    follower that leads; Euler with a held controller and decimated records; the leader listed
-    after its followers; the Levant filter, actuator lag and a sampled user disturbance on the
-    leader. The split path is checked to have run."""
+    """A single formation run split by level over threads (each level's groups on their own
+    threads, followers a chunk behind, reading their leaders from the tape) is the whole
+    loop's run to the last bit: recordings and online summary exactly equal (no tolerance),
+    chunked or not. Variants: the paper's formation; a follower that leads; Euler with a held
+    controller and decimated records; the leader listed after its followers; the Levant
+    filter, actuator lag and a sampled user disturbance on the leader. The split path is
+    checked to have run."""
     from formflight import engine
-
-    monkeypatch.setattr(engine, "FIRST_TOUCH_MIN_BYTES", 0)
 
     s = split_variant(variant)
     calls = []
