@@ -138,6 +138,8 @@ def test_level_split_run_equals_the_whole_loop(monkeypatch, variant):
     from formflight import engine
 
     s = split_variant(variant)
+    chunk = -(-s.sim.n_steps // engine.SPLIT_CHUNKS)
+    assert engine.TAPE_CHUNKS * chunk < s.sim.n_steps  # the tape's ring wraps within the run
     calls = []
     real = engine._run_split
     monkeypatch.setattr(engine, "_run_split", lambda *a: calls.append(1) or real(*a))

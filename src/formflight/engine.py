@@ -328,8 +328,11 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
     return status, summ
 
 
-#: A split run advances in this many chunks, so that followers run at most one chunk behind their leaders.
+#: A split run advances in this many chunks, so that followers run about a chunk behind their leaders.
 SPLIT_CHUNKS = 64
+#: The tape is a ring of this many chunks: a leader's group waits for its followers' groups
+#: rather than overwrite rows they have not read, so the tape's size does not grow with the run.
+TAPE_CHUNKS = 4
 
 
 def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk_steps, progress):
@@ -359,7 +362,8 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     leaders = sorted({int(j) for j in ci[:, L.I_LEADER] if j >= 0})
     tslot = np.full(nv, -1, dtype=np.int64)
     tslot[leaders] = np.arange(len(leaders))
-    tape = np.empty((n + 1, 4, len(leaders), L.NT))
+    ring = min(n + 1, TAPE_CHUNKS * chunk)  # rows; the kernel writes and reads row k % ring
+    tape = np.empty((ring, 4, len(leaders), L.NT))
     _, _, status, summ = _initial(packed)
     full_active = np.where(ci[:, L.I_LEADER] >= 0, L.NS, L.POSE).astype(np.int64)
     group_of = np.full(nv, -1)
@@ -379,6 +383,8 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
                            "active": np.where(role == L.R_RUN, full_active, 0).astype(np.int64),
                            "x": xg[0], "held": hg[0], "status": sg[0], "summ": mg[0],
                            "work": [w[0] for w in scratch(1, nv, nrec)]})
+    for g, gr in enumerate(groups):
+        gr["downstream"] = [d for d, other in enumerate(groups) if g in other["upstream"]]
     done = [0] * len(groups)  # steps each group has finished
     failed = []  # a group that diverged, or an exception raised in a group's thread
     cond = threading.Condition()
@@ -389,7 +395,10 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
             for k0 in range(0, n, chunk):
                 k1 = min(n, k0 + chunk)
                 with cond:
-                    cond.wait_for(lambda k1=k1: failed or all(done[u] >= k1 for u in gr["upstream"]))
+                    # the leaders' rows up to k1 are on the tape, and this chunk's rows (steps up to
+                    # k1) overwrite those of steps up to k1 - ring, which the followers have read
+                    cond.wait_for(lambda k1=k1: failed or (all(done[u] >= k1 for u in gr["upstream"]) and all(
+                        done[d] >= k1 - ring + 1 for d in gr["downstream"])))
                     if failed:
                         return
                 run_one(gr["x"], gr["held"], packed.pp[0], packed.mp[0], ci, packed.g[0], packed.ref[0],

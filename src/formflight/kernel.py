@@ -421,17 +421,19 @@ def locate_divergence(X, bound, step, status):
 @jit
 def tape_exchange(k, st, Y, role, tslot, tape):
     """The leader-facing states at step k, RK4 stage st (``Y``: the state X at st = 0, the stage
-    state after): a vehicle simulated here with a tape slot writes them to ``tape[k, st, slot]``,
-    a replayed leader has them read back into ``Y`` (see :func:`run_one`)."""
+    state after): a vehicle simulated here with a tape slot writes them to row ``k % rows`` of
+    the tape (a ring; the engine keeps writers and readers within it), slot ``tslot[i]``, stage
+    st; a replayed leader has them read back into ``Y`` (see :func:`run_one`)."""
+    row = k % tape.shape[0]
     for i in range(Y.shape[0]):
         slot = tslot[i]
         if slot >= 0:
             if role[i] == L.R_RUN:
                 for q in range(L.NT):
-                    tape[k, st, slot, q] = Y[i, L.TAPE_STATES[q]]
+                    tape[row, st, slot, q] = Y[i, L.TAPE_STATES[q]]
             elif role[i] == L.R_REPLAY:
                 for q in range(L.NT):
-                    Y[i, L.TAPE_STATES[q]] = tape[k, st, slot, q]
+                    Y[i, L.TAPE_STATES[q]] = tape[row, st, slot, q]
 
 
 @intrinsic
