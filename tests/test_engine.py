@@ -131,7 +131,7 @@ def test_level_split_run_equals_the_whole_loop(monkeypatch, variant):
     """A single formation run split by level over threads (each level's groups on their own
     threads, followers a chunk behind, reading their leaders from the tape) is the whole
     loop's run to the last bit: recordings and online summary exactly equal (no tolerance),
-    chunked or not. Variants: the paper's formation; a follower that leads; Euler with a held
+    chunked or not, with the tape whole or a ring. Variants: the paper's formation; a follower that leads; Euler with a held
     controller and decimated records; the leader listed after its followers; the Levant
     filter, actuator lag and a sampled user disturbance on the leader. The split path is
     checked to have run."""
@@ -139,18 +139,19 @@ def test_level_split_run_equals_the_whole_loop(monkeypatch, variant):
 
     s = split_variant(variant)
     chunk = -(-s.sim.n_steps // engine.SPLIT_CHUNKS)
-    assert engine.TAPE_CHUNKS * chunk < s.sim.n_steps  # the tape's ring wraps within the run
+    assert engine.TAPE_CHUNKS * chunk < s.sim.n_steps  # a ring of the tape wraps within the run
     calls = []
     real = engine._run_split
     monkeypatch.setattr(engine, "_run_split", lambda *a: calls.append(1) or real(*a))
     whole = ff.simulate_batch([s], threads=1)[0]
     assert not calls
-    for chunk in (None, 333):
+    for chunk, budget in ((None, engine.TAPE_BUDGET_BYTES), (333, engine.TAPE_BUDGET_BYTES), (None, 0)):
+        monkeypatch.setattr(engine, "TAPE_BUDGET_BYTES", budget)  # 0: the tape is a ring of TAPE_CHUNKS chunks
         split = ff.simulate_batch([s], threads=2, chunk_steps=chunk)[0]
         assert whole.ok and split.ok
         assert np.array_equal(split.state, whole.state) and np.array_equal(split.aux, whole.aux)
         assert json.dumps(split.summary) == json.dumps(whole.summary)  # (NaN, where not converged, != NaN)
-    assert len(calls) == 2
+    assert len(calls) == 3
 
 
 def test_split_run_that_diverges_reports_like_the_whole_loop():

@@ -330,8 +330,12 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
 
 #: A split run advances in this many chunks, so that followers run about a chunk behind their leaders.
 SPLIT_CHUNKS = 64
-#: The tape is a ring of this many chunks: a leader's group waits for its followers' groups
-#: rather than overwrite rows they have not read, so the tape's size does not grow with the run.
+#: The tape holds the whole run while that takes at most this many bytes (experiment 2 at
+#: dt = 5e-4: 19 MB); beyond, it is a ring of TAPE_CHUNKS chunks, on which a leader's group
+#: waits for its followers' groups rather than overwrite rows they have not read. Measured on
+#: experiment 2, such waits cost about 10% (the whole tape 1.11x the speed of a ring of four
+#: chunks, interquartile 1.04-1.17x, 7 pairs), so the ring is kept for long runs and deep formations.
+TAPE_BUDGET_BYTES = 64 * 2**20
 TAPE_CHUNKS = 4
 
 
@@ -362,7 +366,8 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     leaders = sorted({int(j) for j in ci[:, L.I_LEADER] if j >= 0})
     tslot = np.full(nv, -1, dtype=np.int64)
     tslot[leaders] = np.arange(len(leaders))
-    ring = min(n + 1, TAPE_CHUNKS * chunk)  # rows; the kernel writes and reads row k % ring
+    row_bytes = 4 * len(leaders) * L.NT * 8
+    ring = min(n + 1, max(TAPE_CHUNKS * chunk, TAPE_BUDGET_BYTES // max(row_bytes, 1)))  # the kernel uses row k % ring
     tape = np.empty((ring, 4, len(leaders), L.NT))
     _, _, status, summ = _initial(packed)
     full_active = np.where(ci[:, L.I_LEADER] >= 0, L.NS, L.POSE).astype(np.int64)
