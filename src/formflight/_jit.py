@@ -33,7 +33,7 @@ def jit_parallel(fn):
 #: inlined 0.93M vehicle-steps/s on the batch; these inlined 2.0M with a 7.8 s compile;
 #: every helper inlined 2.0M but 8.9 s (each inlining deep-copies the callee's IR, nested
 #: callees again at every level). Small helpers are plain compiled calls, which LLVM
-#: inlines itself: moving seven of them out of IR inlining took about 15% off the compile
+#: inlines itself: moving eight of them out of IR inlining took about 15% off the compile
 #: with no change in speed (docs/performance.md).
 jit_inline = numba.njit(inline="always", **OPTIONS)
 

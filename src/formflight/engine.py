@@ -348,7 +348,9 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     outputs, status, summary and scratch, and records only its own vehicles' rows. The
     groups advance chunk by chunk, a group's chunk as soon as the groups of its leaders
     have finished theirs: the levels run concurrently, pipelined (the paper's leader and two
-    followers: three threads sharing two cores). Returns ``(status, summary)`` of the run,
+    followers: three threads sharing two cores); where the tape is a ring (see
+    :data:`TAPE_BUDGET_BYTES`), a group also waits for its followers' groups before it
+    overwrites rows they have not read. Returns ``(status, summary)`` of the run,
     or None when a group diverged: the caller then runs the whole loop, so that the status
     names the first state of the whole run to fail (a later level may stop earlier than
     the one above it).
