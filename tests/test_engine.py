@@ -337,3 +337,26 @@ def test_study_variants_run_concurrently_as_alone():
         assert np.array_equal(r.state, together.results[label].state)
         assert np.array_equal(r.aux, together.results[label].aux)
     assert seen[-1] == 1.0 and all(a <= b for a, b in zip(seen, seen[1:]))
+
+
+def test_an_error_while_a_split_run_or_a_study_runs_stops_it():
+    """A progress callback that raises (as an interrupt would) ends a split run and a concurrent
+    study with that error, and the split run's threads stop after their current chunk."""
+    import threading
+    import time
+
+    from formflight.experiment import run_study
+    from formflight.scenario_file import load
+
+    def stop(x: float) -> None:
+        raise RuntimeError("stop")
+
+    before = threading.active_count()
+    with pytest.raises(RuntimeError, match="stop"):
+        ff.simulate(formation_scenario(t_final=5.0), progress=stop, threads=2)
+    deadline = time.monotonic() + 30.0  # each group finishes at most one chunk (1/50 of the run)
+    while threading.active_count() > before and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert threading.active_count() <= before
+    with pytest.raises(RuntimeError, match="stop"):
+        run_study(load("paper-circle", {"sim.t_final": 1.0}), "equal-gains", progress=stop, threads=2)

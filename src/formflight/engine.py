@@ -426,11 +426,17 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     for th in threads:
         th.start()
     total = n * nv
-    with cond:  # the calling thread reports progress while the groups run
-        while not failed and min(done) < n:
-            cond.wait()
-            if progress is not None:
-                progress(sum(done[g] * len(gr["members"]) for g, gr in enumerate(groups)) / total)
+    try:
+        with cond:  # the calling thread reports progress while the groups run
+            while not failed and min(done) < n:
+                cond.wait()
+                if progress is not None:
+                    progress(sum(done[g] * len(gr["members"]) for g, gr in enumerate(groups)) / total)
+    except BaseException as exc:  # an interrupt, or the progress callback raised: the groups stop after their chunk
+        with cond:
+            failed.append(exc)
+            cond.notify_all()
+        raise
     for th in threads:
         th.join()
     for f in failed:

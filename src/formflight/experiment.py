@@ -126,10 +126,10 @@ def run_study(sf: ScenarioFile, rule: str | None = None,
 
     The variants run concurrently on up to ``threads`` threads (default: the CPU count; the
     kernel releases the GIL), each exactly as it would alone; ``progress`` gets the mean of
-    their completed fractions.
+    their completed fractions. The threads are daemons, so that an interrupt (Ctrl-C) ends
+    the command without waiting for the runs still going.
     """
     import threading
-    from concurrent.futures import ThreadPoolExecutor
 
     vs = variants(sf, rule)
     study = Study(sf.name, rule or sf.baseline_rule, vs)
@@ -149,8 +149,30 @@ def run_study(sf: ScenarioFile, rule: str | None = None,
     if n_threads == 1:
         results = [one(k) for k in range(len(vs))]
     else:
-        with ThreadPoolExecutor(max_workers=n_threads) as pool:
-            results = list(pool.map(one, range(len(vs))))
+        results: list = [None] * len(vs)
+        errors: list[BaseException] = []
+        queue = list(range(len(vs)))
+
+        def worker() -> None:
+            while True:
+                with lock:
+                    if not queue or errors:
+                        return
+                    k = queue.pop(0)
+                try:
+                    results[k] = one(k)
+                except BaseException as exc:  # raised on the calling thread below
+                    with lock:
+                        errors.append(exc)
+                    return
+
+        pool = [threading.Thread(target=worker, daemon=True) for _ in range(n_threads)]
+        for th in pool:
+            th.start()
+        for th in pool:
+            th.join()
+        if errors:
+            raise errors[0]
     for v, r in zip(vs, results):
         study.results[v.label] = r
     return study
