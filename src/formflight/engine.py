@@ -270,19 +270,40 @@ def _no_tape(nv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.full(nv, L.R_RUN, dtype=np.int64), np.full(nv, -1, dtype=np.int64), np.zeros((0, 4, 0, L.NT))
 
 
+def _active_states(ci: np.ndarray) -> np.ndarray:
+    """How many states each vehicle integrates: followers all, leaders none of the formation states."""
+    return np.where(ci[:, L.I_LEADER] >= 0, L.NS, L.POSE).astype(np.int64)
+
+
+def _method_code(sim) -> int:
+    """The kernel's integrator code: 0 RK4, 1 explicit Euler."""
+    return 0 if sim.integrator is Integrator.RK4 else 1
+
+
+def _advance_run(b: int, packed: Packed, sim, k0: int, k1: int, x, held, rec_state, rec_aux, status, summ, work,
+                 active, role, tslot, tape) -> None:
+    """One :func:`formflight.kernel.run_one` call for run ``b`` of ``packed``, steps k0 to k1, on the
+    calling thread (``x`` ... ``summ`` and ``work``: that run's arrays)."""
+    from .kernel import run_one
+
+    run_one(x, held, packed.pp[b], packed.mp[b], packed.ci, packed.g[b], packed.ref[b], packed.dist[b], packed.dsamp,
+            sim.dt, k0, k1, sim.n_steps, sim.control_every, sim.record_every,
+            _method_code(sim), sim.divergence_bound, rec_state, rec_aux, status, summ,
+            sim.summary_band, sim.steady_start, *work, active, role, tslot, tape)
+
+
 def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, threads):
     """Every run with all its vehicles in one kernel call per chunk: runs over threads for a batch."""
     import numba
 
-    from .kernel import run_batch, run_one, scratch
+    from .kernel import run_batch, scratch
 
     n = sim.n_steps
     nrec = rec_state.shape[-1]
     nb, nv = packed.x0.shape[:2]
     x, held, status, summ = _initial(packed)
-    method = 0 if sim.integrator is Integrator.RK4 else 1
     work = scratch(nb, nv, nrec)
-    active = np.where(packed.ci[:, L.I_LEADER] >= 0, L.NS, L.POSE).astype(np.int64)
+    active = _active_states(packed.ci)
     role, tslot, tape = _no_tape(nv)
     calling_thread = nb == 1 or threads == 1  # no thread pool to compile or start
     touch = None
@@ -306,14 +327,12 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
             if calling_thread:
                 for b in range(nb):
                     if status[b, 0] == L.S_OK:
-                        run_one(x[b], held[b], packed.pp[b], packed.mp[b], packed.ci, packed.g[b], packed.ref[b],
-                                packed.dist[b], packed.dsamp, sim.dt, k0, k1, n, sim.control_every,
-                                sim.record_every, method, sim.divergence_bound, rec_state[b], rec_aux[b],
-                                status[b], summ[b], sim.summary_band, sim.steady_start, *(w[b] for w in work),
-                                active, role, tslot, tape)
+                        _advance_run(b, packed, sim, k0, k1, x[b], held[b], rec_state[b], rec_aux[b], status[b],
+                                     summ[b], [w[b] for w in work], active, role, tslot, tape)
             else:
                 run_batch(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist,
-                          packed.dsamp, sim.dt, k0, k1, n, sim.control_every, sim.record_every, method,
+                          packed.dsamp, sim.dt, k0, k1, n, sim.control_every, sim.record_every,
+                          _method_code(sim),
                           sim.divergence_bound, rec_state, rec_aux, status, summ, sim.summary_band,
                           sim.steady_start, *work, active, role, tslot, tape)
             if progress is not None:
@@ -357,13 +376,12 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     """
     import threading
 
-    from .kernel import run_one, scratch
+    from .kernel import scratch
 
     n = sim.n_steps
     nrec = rec_state.shape[-1]
     nv = packed.x0.shape[1]
     ci = packed.ci
-    method = 0 if sim.integrator is Integrator.RK4 else 1
     chunk = max(1, min(chunk_steps, -(-n // SPLIT_CHUNKS)))
     leaders = sorted({int(j) for j in ci[:, L.I_LEADER] if j >= 0})
     tslot = np.full(nv, -1, dtype=np.int64)
@@ -372,7 +390,7 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     ring = min(n + 1, max(TAPE_CHUNKS * chunk, TAPE_BUDGET_BYTES // max(row_bytes, 1)))  # the kernel uses row k % ring
     tape = np.empty((ring, 4, len(leaders), L.NT))
     _, _, status, summ = _initial(packed)
-    full_active = np.where(ci[:, L.I_LEADER] >= 0, L.NS, L.POSE).astype(np.int64)
+    full_active = _active_states(ci)
     group_of = np.full(nv, -1)
     groups = []
     for lv in levels:
@@ -408,10 +426,8 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
                         done[d] >= k1 - ring + 1 for d in gr["downstream"])))
                     if failed:
                         return
-                run_one(gr["x"], gr["held"], packed.pp[0], packed.mp[0], ci, packed.g[0], packed.ref[0],
-                        packed.dist[0], packed.dsamp, sim.dt, k0, k1, n, sim.control_every, sim.record_every,
-                        method, sim.divergence_bound, rec_state[0], rec_aux[0], gr["status"], gr["summ"],
-                        sim.summary_band, sim.steady_start, *gr["work"], gr["active"], gr["role"], tslot, tape)
+                _advance_run(0, packed, sim, k0, k1, gr["x"], gr["held"], rec_state[0], rec_aux[0], gr["status"],
+                             gr["summ"], gr["work"], gr["active"], gr["role"], tslot, tape)
                 with cond:
                     if gr["status"][0] != L.S_OK:
                         failed.append(gi)
