@@ -10,7 +10,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev]'
-	$(VENV)/bin/formflight warmup
+	$(VENV)/bin/formflight warmup --jit
 	touch $(STAMP)
 
 install: $(STAMP)

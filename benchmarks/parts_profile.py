@@ -70,7 +70,7 @@ def whole_derivative(S, H, DC, RC, pp, mp, ci, g, reps):
     S, H, DC, RC, pp, mp, ci, g = borrow(S), borrow(H), borrow(DC), borrow(RC), borrow(pp), borrow(mp), borrow(ci), \
         borrow(g)
     dX = np.zeros((1, L.NS))
-    wk = np.zeros(kernel.NWK)
+    wk = np.zeros(L.NWK)
     sink = 0.0
     for _ in range(reps):
         for k in range(S.shape[0]):
@@ -152,7 +152,7 @@ def whole_update(S, H, DC, RC, mp, ci, g, reps):
     S, H, DC, RC, mp, ci, g = borrow(S), borrow(H), borrow(DC), borrow(RC), borrow(mp), borrow(ci), borrow(g)
     held = np.zeros((1, L.NH))
     aux = np.zeros((1, L.NA))
-    wk = np.zeros(kernel.NWK)
+    wk = np.zeros(L.NWK)
     sink = 0.0
     for _ in range(reps):
         for k in range(S.shape[0]):

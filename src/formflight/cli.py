@@ -7,6 +7,8 @@ status); 2 bad input (one line on stderr, no traceback).
 from __future__ import annotations
 
 import json
+import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -46,6 +48,14 @@ def _to_stderr(line: str) -> None:
 
 
 def announce_compilation(echo):
+    """Report kernel compilations through ``echo``: where the engine runs the JIT kernel only (the
+    ahead-of-time one, :mod:`formflight.aot`, compiles nothing and needs no numba)."""
+    import contextlib
+
+    from . import aot
+
+    if aot.kernel().kind == "aot":
+        return contextlib.nullcontext()
     from ._jit import announce_compilation as announce
 
     return announce(echo)
@@ -186,17 +196,40 @@ def reproduce(out: Path, sensitivity: bool, figure_formats) -> None:
 
 
 @main.command()
+@click.option("--jit/--no-jit", "also_jit", default=False, show_default=True,
+              help="Also compile numba's just-in-time kernel into its cache (the fallback, and what the tests use).")
+@click.option("--rebuild", is_flag=True, help="Build the ahead-of-time kernel even where a valid one exists.")
 @_guard
-def warmup() -> None:
-    """Compile the simulation kernel into numba's cache now (10-30 s once; later runs start in 1-5 s)."""
-    from . import engine, scenario_file
+def warmup(also_jit: bool, rebuild: bool) -> None:
+    """Build the compiled kernel now (once per install or update, 10-40 s), so that runs start at once.
+
+    The kernel is compiled ahead of time into an extension module (see formflight.aot); where
+    that build fails (e.g. no C compiler), numba's just-in-time kernel is compiled into its cache.
+    """
+    from . import aot, engine, scenario_file
 
     t0 = time.perf_counter()
-    sf = scenario_file.load("paper-formation", {"sim.t_final": 0.01, "sim.dt": 1e-3})
-    # (no announce_compilation here: compiling is what warmup is for, and it reports its time)
-    engine.simulate(sf.scenario)  # the single-run driver
-    engine.simulate_batch([sf.scenario, sf.scenario])  # the threaded batch driver
-    click.echo(f"kernel ready in {time.perf_counter() - t0:.1f} s")
+    os.environ[aot.ENV_CHOICE] = "auto"
+    k = aot.kernel()
+    if k.kind != "aot" or rebuild:
+        try:
+            path = aot.build()
+            click.echo(f"ahead-of-time kernel built in {time.perf_counter() - t0:.1f} s: {path}")
+        except (RuntimeError, OSError, subprocess.SubprocessError) as err:
+            click.echo(f"formflight: the ahead-of-time kernel was not built, runs use numba's JIT: {err}", err=True)
+            also_jit = True
+        k = aot.kernel()
+    else:
+        click.echo(f"ahead-of-time kernel up to date: {k.origin}")
+    if also_jit:
+        t1 = time.perf_counter()
+        os.environ[aot.ENV_CHOICE] = "jit"
+        sf = scenario_file.load("paper-formation", {"sim.t_final": 0.01, "sim.dt": 1e-3})
+        # (no announce_compilation here: compiling is what warmup is for, and it reports its time)
+        engine.simulate(sf.scenario, threads=1)  # run_one
+        engine.simulate_batch([sf.scenario, sf.scenario], threads=2)  # run_range
+        click.echo(f"just-in-time kernel ready in numba's cache in {time.perf_counter() - t1:.1f} s")
+    click.echo(f"runs use the {'ahead-of-time' if k.kind == 'aot' else 'just-in-time'} kernel")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import aot
 from . import layout as L
 from .controllers import ControllerKind
 from .errors import ConfigError
@@ -186,14 +187,13 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     chunk_steps : int, optional
         Steps per kernel call (default: all at once, or about 1/50 of the run with ``progress``).
     threads : int, optional
-        Threads to spread the runs over (default: numba's setting, ``NUMBA_NUM_THREADS``).
+        Threads to spread the runs over (default: the CPU count, or ``NUMBA_NUM_THREADS`` where
+        set lower); each takes one contiguous range of runs.
         A batch runs its runs on them. A single run with followers is split by formation
         level (see :func:`formation_levels`): the leaders first, then their followers on
         up to ``threads`` threads, with the same result to the last bit. 1 runs everything
         on the calling thread, as the whole loop.
     """
-    import numba
-
     packed = pack(scenarios)
     s0 = scenarios[0]
     sim = s0.sim
@@ -205,7 +205,7 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     rec_state = np.empty((nb, nv, L.NS, nrec))
     rec_aux = np.empty((nb, nv, L.NA, nrec))
     # a split run's threads are Python threads (the kernel releases the GIL): an explicit count is taken as given
-    n_threads = min(numba.config.NUMBA_NUM_THREADS, os.cpu_count() or 1) if threads is None else max(1, int(threads))
+    n_threads = _thread_count(threads)
     levels = formation_levels(packed.ci)
     split = nb == 1 and n_threads > 1 and max(len(lv) for lv in levels) > 1
     done = None
@@ -257,6 +257,16 @@ def formation_levels(ci: np.ndarray) -> list[list[int]]:
     return [[i for i in range(len(leader)) if depth[i] == d] for d in range(max(depth) + 1)]
 
 
+def _thread_count(threads: int | None) -> int:
+    """Threads a run or batch uses: ``threads``, or by default the CPU count (``NUMBA_NUM_THREADS``
+    where set lower)."""
+    if threads is not None:
+        return max(1, int(threads))
+    n = os.cpu_count() or 1
+    env = os.environ.get("NUMBA_NUM_THREADS", "")
+    return max(1, min(n, int(env))) if env.isdigit() else n
+
+
 def _initial(packed: Packed) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Fresh (state, held outputs, status, online summary) for every run of ``packed``."""
     nb, nv = packed.x0.shape[:2]
@@ -280,13 +290,20 @@ def _method_code(sim) -> int:
     return 0 if sim.integrator is Integrator.RK4 else 1
 
 
+def _scratch(nb: int, nv: int, nrec: int) -> tuple[np.ndarray, ...]:
+    """Per-run scratch arrays of the kernel (allocated once per batch, outside the kernel):
+    wk, aux, held_scratch, kk, xs, dc, rc, stage_state, stage_aux."""
+    ns = min(L.STAGE_RECORDS, nrec)
+    return (np.empty((nb, L.NWK)), np.zeros((nb, nv, L.NA)), np.empty((nb, nv, L.NH)), np.zeros((nb, 4, nv, L.NS)),
+            np.zeros((nb, nv, L.NS)), np.zeros((nb, 3, nv, 6)), np.zeros((nb, 3, nv, 12)),
+            np.empty((nb, ns, nv, L.NS)), np.empty((nb, ns, nv, L.NA)))
+
+
 def _advance_run(b: int, packed: Packed, sim, k0: int, k1: int, x, held, rec_state, rec_aux, status, summ, work,
                  active, role, tslot, tape) -> None:
     """One :func:`formflight.kernel.run_one` call for run ``b`` of ``packed``, steps k0 to k1, on the
     calling thread (``x`` ... ``summ`` and ``work``: that run's arrays)."""
-    from .kernel import run_one
-
-    run_one(x, held, packed.pp[b], packed.mp[b], packed.ci, packed.g[b], packed.ref[b], packed.dist[b], packed.dsamp,
+    aot.kernel().run_one(x, held, packed.pp[b], packed.mp[b], packed.ci, packed.g[b], packed.ref[b], packed.dist[b], packed.dsamp,
             sim.dt, k0, k1, sim.n_steps, sim.control_every, sim.record_every,
             _method_code(sim), sim.divergence_bound, rec_state, rec_aux, status, summ,
             sim.summary_band, sim.steady_start, *work, active, role, tslot, tape)
@@ -294,15 +311,13 @@ def _advance_run(b: int, packed: Packed, sim, k0: int, k1: int, x, held, rec_sta
 
 def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, threads):
     """Every run with all its vehicles in one kernel call per chunk: runs over threads for a batch."""
-    import numba
-
-    from .kernel import run_batch, scratch
+    import threading
 
     n = sim.n_steps
     nrec = rec_state.shape[-1]
     nb, nv = packed.x0.shape[:2]
     x, held, status, summ = _initial(packed)
-    work = scratch(nb, nv, nrec)
+    work = _scratch(nb, nv, nrec)
     active = _active_states(packed.ci)
     role, tslot, tape = _no_tape(nv)
     calling_thread = nb == 1 or threads == 1  # no thread pool to compile or start
@@ -311,9 +326,19 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
     if (calling_thread and (os.cpu_count() or 1) > 1 and k_touch > 0
             and rec_state.nbytes + rec_aux.nbytes > FIRST_TOUCH_MIN_BYTES):
         touch = _FirstTouch((rec_state, rec_aux), -(-k_touch // sim.record_every))
-    saved_threads = numba.get_num_threads()
-    if threads is not None:
-        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    n_threads = 1 if calling_thread else min(nb, _thread_count(threads))
+    cuts = [nb * j // n_threads for j in range(n_threads + 1)]  # each thread one contiguous range of runs
+    errors: list[BaseException] = []
+
+    def advance_range(b0: int, b1: int, k0: int, k1: int) -> None:
+        try:
+            aot.kernel().run_range(b0, b1, x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref,
+                                   packed.dist, packed.dsamp, sim.dt, k0, k1, n, sim.control_every,
+                                   sim.record_every, _method_code(sim), sim.divergence_bound, rec_state, rec_aux,
+                                   status, summ, sim.summary_band, sim.steady_start, *work, active, role, tslot, tape)
+        except BaseException as exc:  # surfaced on the calling thread
+            errors.append(exc)
+
     try:
         k0 = 0
         while True:
@@ -329,12 +354,15 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
                     if status[b, 0] == L.S_OK:
                         _advance_run(b, packed, sim, k0, k1, x[b], held[b], rec_state[b], rec_aux[b], status[b],
                                      summ[b], [w[b] for w in work], active, role, tslot, tape)
-            else:
-                run_batch(x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist,
-                          packed.dsamp, sim.dt, k0, k1, n, sim.control_every, sim.record_every,
-                          _method_code(sim),
-                          sim.divergence_bound, rec_state, rec_aux, status, summ, sim.summary_band,
-                          sim.steady_start, *work, active, role, tslot, tape)
+            else:  # daemons: an interrupt ends the command without waiting for them
+                pool = [threading.Thread(target=advance_range, args=(cuts[j], cuts[j + 1], k0, k1), daemon=True)
+                        for j in range(n_threads)]
+                for th in pool:
+                    th.start()
+                for th in pool:
+                    th.join()
+                if errors:
+                    raise errors[0]
             if progress is not None:
                 progress(k1 / n)
             if k1 >= n or np.all(status[:, 0] != L.S_OK):
@@ -343,7 +371,6 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
     finally:
         if touch is not None:
             touch.join()
-        numba.set_num_threads(saved_threads)
     return status, summ
 
 
@@ -376,8 +403,6 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     """
     import threading
 
-    from .kernel import scratch
-
     n = sim.n_steps
     nrec = rec_state.shape[-1]
     nv = packed.x0.shape[1]
@@ -407,7 +432,7 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
             groups.append({"members": members, "upstream": upstream, "role": role,
                            "active": np.where(role == L.R_RUN, full_active, 0).astype(np.int64),
                            "x": xg[0], "held": hg[0], "status": sg[0], "summ": mg[0],
-                           "work": [w[0] for w in scratch(1, nv, nrec)]})
+                           "work": [w[0] for w in _scratch(1, nv, nrec)]})
     for g, gr in enumerate(groups):
         gr["downstream"] = [d for d, other in enumerate(groups) if g in other["upstream"]]
     done = [0] * len(groups)  # steps each group has finished

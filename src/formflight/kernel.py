@@ -1,4 +1,4 @@
-"""The compiled closed loop: one vehicle's controller update and state derivative, and the batch driver.
+"""The compiled closed loop: one vehicle's controller update and state derivative, and the drivers.
 
 Everything here works on the packed arrays of :mod:`formflight.layout`; the
 engine (:mod:`formflight.engine`) builds them from the configuration objects and
@@ -17,13 +17,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-from numba import prange
 from numba.core import cgutils
 from numba.extending import intrinsic
 
 from . import layout as L
-from ._jit import jit, jit_inline, jit_parallel
+from ._jit import jit, jit_inline, materialize
 from .controllers import integrator_rate_of_errors, law_term
 from .disturbances import disturbance_eval
 from .dynamics import attitude_from_virtual, drift, input_acceleration, input_gain, thrust_direction
@@ -32,11 +30,14 @@ from .mathfn import sig, sign
 from .observers import observer_rates
 from .trajectories import axis_eval
 
+# This module is numba's: from here on every function it defines or calls is a dispatcher
+# (the names imported above included: see formflight._jit.Deferred).
+materialize()
+
 # Levant's second-order robust exact differentiator coefficients (Levant 2003).
 LEV0 = 1.1
 LEV1 = 1.5
 LEV2 = 2.0
-NWK = 48  # scratch floats per call (wk[42:46]: the applied inputs)
 
 
 @jit_inline
@@ -440,9 +441,9 @@ def tape_exchange(k, st, Y, role, tslot, tape):
 def borrow(typingctx, arr):
     """A view of ``arr`` without a reference count (its meminfo and parent left null).
 
-    Inside numba's parallel loops array slices come this way; a plain loop's slices carry
-    the parent's meminfo, and every view the inlined kernel takes of them then costs an
-    atomic reference-count update (measured: 2.4 against 1.1 us per vehicle-step). Valid
+    Array slices taken in a compiled loop carry the parent's meminfo, and every view the
+    inlined kernel takes of them then costs an atomic reference-count update (measured:
+    2.4 against 1.1 us per vehicle-step); numba's parallel loops hand slices without. Valid
     while the caller holds ``arr``, as every caller of :func:`run_one` does for the whole call.
     """
 
@@ -476,8 +477,8 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
 
     Every array argument is first re-viewed through :func:`borrow`, so that the views the
     inlined pieces take of them carry no reference counts, whether the caller is Python
-    (single runs, one call per run) or :func:`run_batch`'s threads (where numba's own
-    slices are already without them). One compiled function serves both.
+    (single runs, one call per run) or :func:`run_range` (a batch's per-run slices). One
+    compiled function serves both.
 
     ``role[i]`` (:data:`formflight.layout.R_RUN` ...) says whether vehicle i is simulated in
     this call; a follower reads nothing of its leader but the leader-facing states
@@ -582,32 +583,22 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
         flush_records(stage_aux, rec_aux, ir0, pending, role)
 
 
-#: Records staged per block before they are written to the column-major recordings.
-STAGE_RECORDS = 128
-
-
-def scratch(nb, nv, nrec):
-    """Per-run scratch arrays for :func:`run_one` / :func:`run_batch` (allocated once per batch,
-    outside the kernel): wk, aux, held_scratch, kk, xs, dc, rc, stage_state, stage_aux."""
-    ns = min(STAGE_RECORDS, nrec)
-    return (np.empty((nb, NWK)), np.zeros((nb, nv, L.NA)), np.empty((nb, nv, L.NH)), np.zeros((nb, 4, nv, L.NS)),
-            np.zeros((nb, nv, L.NS)), np.zeros((nb, 3, nv, 6)), np.zeros((nb, 3, nv, 12)),
-            np.empty((nb, ns, nv, L.NS)), np.empty((nb, ns, nv, L.NA)))
-
-
-@jit_parallel
-def run_batch(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
+@jit
+def run_range(b0, b1, X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
               bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, stage_state,
               stage_aux, active, role, tslot, tape):
-    """Advance every run of the batch (threads over runs); runs that diverged are left as they are.
+    """Advance runs b0 to b1 - 1 of a batch, one after another, on the calling thread; runs that
+    diverged are left as they are.
 
-    Inside the parallel loop numba hands run_one its array slices without reference
-    counts (see :func:`borrow`); single runs call :func:`run_one` from Python.
+    The arguments are :func:`run_one`'s, the per-run ones with a leading run axis. The engine
+    shares a batch's runs out over Python threads, one range each (the kernel releases the
+    GIL): measured as fast as numba's ``prange`` over the runs (paired, 200 runs: 1.04x,
+    the noise), with no parallel compilation, and the same function serves the ahead-of-time
+    build (:mod:`formflight.aot`), which cannot hold a ``prange``.
     """
-    for b in prange(X.shape[0]):
+    for b in range(b0, b1):
         if status[b, 0] == L.S_OK:
             run_one(X[b], held[b], pp[b], mp[b], ci, g[b], ref[b], dist[b], dsamp, dt, k0, k1, nsteps,
                     ctrl_every, rec_every, method, bound, rec_state[b], rec_aux[b], status[b], summ[b], band,
                     t_steady, wk[b], aux[b], held_scratch[b], kk[b], xs[b], dc[b], rc[b], stage_state[b],
                     stage_aux[b], active, role, tslot, tape)
-

@@ -154,3 +154,7 @@ R_REPLAY = 2  # a leader simulated in an earlier call: its leader-facing states 
 #: in the formation law's feed-forward). Tape row q holds state TAPE_STATES[q].
 TAPE_STATES = (0, 1, 5, 6, 7, 11)
 NT = 6
+
+# scratch of one kernel call (see formflight.engine: the arrays come from the caller)
+NWK = 48  # floats of the work vector (wk[42:46]: the applied inputs)
+STAGE_RECORDS = 128  # records staged per block before they are written to the column-major recordings

@@ -1,0 +1,147 @@
+"""The ahead-of-time kernel (formflight.aot): equal to the JIT to the last bit, used only while valid,
+and with it numba is never imported."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import formflight as ff
+from formflight import aot
+
+from .conftest import circle_scenario, formation_scenario
+from .test_engine import split_variant
+
+
+def _built() -> aot.Kernel | None:
+    try:
+        return aot._try_load()
+    finally:
+        aot._loaded.clear()
+
+
+needs_module = pytest.mark.skipif(_built() is None, reason="no valid ahead-of-time kernel here (formflight warmup)")
+
+
+def _runs(kind: str, monkeypatch) -> list[ff.SimResult]:
+    """Experiment 1 and 2 (2 s), a formation with a user disturbance, Levant filter and actuator lag
+    (split over threads, and on one), a batch of three different circle runs with one diverging."""
+    monkeypatch.setenv(aot.ENV_CHOICE, kind)
+    assert aot.kernel().kind == kind
+    base = circle_scenario(t_final=2.0)
+    v = base.vehicles[0]
+    batch = [base, base.replace(vehicles=(v.replace(position=(0.2, -0.1, 0.3), params=ff.PAPER.replace(mass=2.3)),)),
+             base.replace(vehicles=(v.replace(disturbance=ff.constant(1e7)),))]  # diverges: past the 1e6 bound
+    exotic = split_variant("levant-lag-user-function")
+    return ([ff.simulate(base), ff.simulate(formation_scenario(t_final=2.0)), ff.simulate(exotic, threads=3),
+             ff.simulate(exotic, threads=1)] + list(ff.simulate_batch(batch, threads=2, chunk_steps=700).runs))
+
+
+@needs_module
+def test_ahead_of_time_kernel_equals_the_jit_bit_for_bit(monkeypatch):
+    """Every recording, status, message and online summary of the ahead-of-time kernel is the JIT's,
+    exactly (no tolerance: one compiler, one set of options, one CPU)."""
+    a, j = _runs("aot", monkeypatch), _runs("jit", monkeypatch)
+    assert not a[-1].ok  # the diverging run is in there
+    for ra, rj in zip(a, j):
+        assert ra.message == rj.message
+        assert np.array_equal(ra.state, rj.state, equal_nan=True) and np.array_equal(ra.aux, rj.aux, equal_nan=True)
+        assert json.dumps(ra.summary, sort_keys=True) == json.dumps(rj.summary, sort_keys=True)
+
+
+def test_declared_signature_is_the_one_the_jit_infers(monkeypatch):
+    """The argument types the module is built with are those the engine's calls give the JIT."""
+    from formflight import kernel
+
+    monkeypatch.setenv(aot.ENV_CHOICE, "jit")
+    ff.simulate(formation_scenario(t_final=0.01), threads=1)
+    ff.simulate_batch([circle_scenario(t_final=0.01)] * 2, threads=2)
+    assert aot._signature(aot.RUN_ONE_ARGS).args in kernel.run_one.signatures
+    assert aot._signature(aot.run_range_args()).args in kernel.run_range.signatures
+
+
+def _fake_build(folder, **meta) -> None:
+    aot.module_file(folder).write_bytes(b"not a module")
+    info = {"source_digest": aot.source_digest(), "cpu_flags": aot.cpu_flags()}
+    info.update(meta)
+    (folder / (aot.MODULE + ".json")).write_text(json.dumps(info))
+
+
+@pytest.mark.parametrize("meta, reason", [
+    ({"source_digest": "0" * 64}, "built from other sources"),
+    ({"cpu_flags": ["no_such_cpu_flag"]}, "built for another CPU (this one lacks no_such_cpu_flag)"),
+    ({}, "does not load"),  # valid description, but the file is no extension module
+])
+def test_a_stale_or_foreign_module_is_not_used(tmp_path, monkeypatch, meta, reason):
+    """A module built from other sources or for a CPU with flags this one lacks is passed over (auto:
+    the JIT runs; aot: an error naming the variable and the reason)."""
+    _fake_build(tmp_path, **meta)
+    monkeypatch.setattr(aot, "locations", lambda: [tmp_path])
+    monkeypatch.setattr(aot, "_loaded", {})
+    monkeypatch.setenv(aot.ENV_CHOICE, "auto")
+    assert aot.kernel().kind == "jit"
+    assert any(reason in why for why in aot.why_not()), aot.why_not()
+    monkeypatch.setattr(aot, "_loaded", {})
+    monkeypatch.setenv(aot.ENV_CHOICE, "aot")
+    with pytest.raises(ff.ConfigError, match=f"FORMFLIGHT_KERNEL.*{reason.split(' (')[0]}"):
+        aot.kernel()
+
+
+def test_the_digest_covers_every_kernel_source(tmp_path):
+    """Editing any of the kernel's source files changes the digest."""
+    for name in aot.SOURCES:
+        (tmp_path / name).write_bytes((aot.PACKAGE_DIR / name).read_bytes())
+    d0 = aot.source_digest(tmp_path)
+    assert d0 == aot.source_digest()
+    for name in aot.SOURCES:
+        original = (tmp_path / name).read_bytes()
+        (tmp_path / name).write_bytes(original + b"\n")
+        assert aot.source_digest(tmp_path) != d0, name
+        (tmp_path / name).write_bytes(original)
+
+
+def test_bad_kernel_choice_is_a_clear_error(monkeypatch):
+    monkeypatch.setenv(aot.ENV_CHOICE, "fast")
+    with pytest.raises(ff.ConfigError, match="FORMFLIGHT_KERNEL.*'fast'.*'auto', 'aot' or 'jit'"):
+        ff.simulate(circle_scenario(t_final=0.01))
+
+
+def _python(code: str, **env) -> str:
+    import os
+
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, **env})
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip()
+
+
+@needs_module
+def test_with_the_module_numba_is_never_imported():
+    """A formation run (split over threads) and a batch in a fresh process leave numba unimported."""
+    code = ("import sys, formflight as ff\n"
+            "from formflight.scenario_file import load\n"
+            "r = ff.simulate(load('paper-formation', {'sim.t_final': 0.5}).scenario)\n"
+            "s = load('paper-circle', {'sim.t_final': 0.5}).scenario\n"
+            "b = ff.simulate_batch([s, s], threads=2)\n"
+            "print(r.ok and b[1].ok, 'numba' in sys.modules)")
+    assert _python(code, FORMFLIGHT_KERNEL="auto") == "True False"
+
+
+def test_deferred_functions_are_numba_functions_on_first_use():
+    """Before numba is needed the package's compiled functions are deferred; numba then types them
+    (inside a user's own @njit code too) and the package's modules hold its dispatchers."""
+    code = ("import sys, math\n"
+            "import formflight.mathfn as m\n"
+            "sig = m.sig\n"
+            "before = type(sig).__name__, 'numba' in sys.modules\n"
+            "import numba\n"
+            "@numba.njit\n"
+            "def user(x):\n"
+            "    return sig(x, 0.5) + 1.0\n"
+            "v = user(-4.0)\n"
+            "print(before, type(m.sig).__name__, v == -math.sqrt(4.0) + 1.0)")
+    assert _python(code, FORMFLIGHT_KERNEL="jit") == "('Deferred', False) CPUDispatcher True"
