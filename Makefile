@@ -6,10 +6,12 @@ STAMP := $(VENV)/.installed
 
 .PHONY: install test run reproduce bench lint clean clean-cache
 
-$(STAMP): pyproject.toml
+# --no-build-isolation: the ahead-of-time kernel (setup.py, formflight.aot) is built by the
+# environment's own numba, the one whose JIT the tests compare it with bit for bit
+$(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q --upgrade pip 'setuptools>=77' 'numba>=0.59' 'numpy>=1.26'
+	$(PY) -m pip install -q --no-build-isolation -e '.[dev]'
 	$(VENV)/bin/formflight warmup --jit
 	touch $(STAMP)
 
@@ -29,14 +31,14 @@ reproduce: install
 	$(VENV)/bin/formflight reproduce --out docs/reproduction --figure-format png
 
 bench: install
-	$(PY) -m pip install -q -e '.[bench]' || echo 'RotorPy not installed: its comparison is skipped'
+	$(PY) -m pip install -q 'rotorpy>=3' || echo 'RotorPy not installed: its comparison is skipped'
 	test -f .venv-crazyflow/.installed || ($(PYTHON) -m venv .venv-crazyflow && \
 		.venv-crazyflow/bin/pip install -q 'crazyflow==0.4.0' && touch .venv-crazyflow/.installed) \
 		|| echo 'crazyflow not installed: its comparison is skipped'
 	$(PY) benchmarks/run.py --out benchmarks
 
 clean: clean-cache
-	rm -rf $(VENV) .venv-crazyflow out build src/*.egg-info
+	rm -rf $(VENV) .venv-crazyflow out build src/*.egg-info src/formflight/_kernel_aot*
 
 # numba checks a cached function against its own source file only: after editing a module the
 # kernel calls into (controllers.py, observers.py, ...), the cached kernel would be stale

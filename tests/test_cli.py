@@ -4,6 +4,7 @@ import json
 from importlib import resources
 
 import jsonschema
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -53,6 +54,30 @@ def test_run_without_figures_with_mat(tmp_path):
 
     m = loadmat(out / "timeseries" / "nststsm.mat")
     assert m["time"].size == 1001
+
+
+def test_a_core_install_runs_and_says_what_it_lacks(tmp_path, monkeypatch):
+    """Without the optional packages (pyarrow, matplotlib, scipy): the time series go to .npz, and a
+    request that needs a missing one stops first, exit 2, one line naming the package and the extra."""
+    import importlib.util
+    import sys
+
+    real = importlib.util.find_spec
+    missing = {"pyarrow", "matplotlib", "scipy"}
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name in missing else real(name, *a))
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow raises ImportError
+    out = tmp_path / "o"
+    res = invoke("run", "paper-circle", "--out", str(out), "--t-final", "0.2", "--no-figures",
+                 "--set", "compare=[\"nststsm\"]")
+    assert res.exit_code == 0, res.output
+    with np.load(out / "timeseries" / "nststsm.npz") as npz:
+        assert npz["time"].size == 401 and "uav.position.x" in npz  # paper-circle: dt = 5e-4
+    for args, needs in ((["run", "paper-circle"], "figures need matplotlib"),
+                        (["run", "paper-circle", "--no-figures", "--mat"], "MATLAB files (--mat) need scipy"),
+                        (["reproduce"], "figures of the reproduction need matplotlib")):
+        text = one_line_error(invoke(*args, "--out", str(tmp_path / "x")))
+        assert needs in text and "pip install 'formflight[" in text, text
+        assert not (tmp_path / "x").exists()
 
 
 def test_export_every_thins_time_series_only(tmp_path):

@@ -1,5 +1,6 @@
 """References, disturbances, metrics, exports and the step-by-step controller."""
 
+import json
 import math
 
 import numpy as np
@@ -83,6 +84,7 @@ def test_exports_round_trip(tmp_path):
     res.to_csv(tmp_path / "r.csv")
     res.to_parquet(tmp_path / "r.parquet")
     res.to_mat(tmp_path / "r.mat")
+    res.to_npz(tmp_path / "r.npz")
     import pandas as pd
     from scipy.io import loadmat
 
@@ -93,12 +95,15 @@ def test_exports_round_trip(tmp_path):
     mat = loadmat(tmp_path / "r.mat", simplify_cells=True)
     np.testing.assert_array_equal(mat["uav"]["attitude"], res.signal("attitude", "uav"))
     assert (tmp_path / "r.csv.meta.json").exists()
+    with np.load(tmp_path / "r.npz") as npz:
+        np.testing.assert_array_equal(npz["uav.position.y"], res.signal("position", "uav")[:, 1])
+        assert json.loads(str(npz["formflight_meta"]))["config"] == json.loads(json.dumps(res.config))
     # exports get the mode a plain open() gives under the umask (not mkstemp's owner-only 0600)
     import os
 
     mask = os.umask(0o022)
     os.umask(mask)
-    for name in ("r.csv", "r.parquet", "r.mat", "r.csv.meta.json"):
+    for name in ("r.csv", "r.parquet", "r.mat", "r.npz", "r.csv.meta.json"):
         assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~mask
 
 

@@ -77,6 +77,15 @@ def _overrides(dt: float | None, t_final: float | None, sets: tuple[str, ...]) -
     return out
 
 
+def _require(module: str, extra: str, what: str, instead: str = "") -> None:
+    """Stop with exit status 2, before anything runs, where an optional dependency is missing."""
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        raise _Fail(f"{what} need {module}, which is not installed: pip install 'formflight[{extra}]'"
+                    + (f", or {instead}" if instead else ""))
+
+
 def _set_formats(formats: tuple[str, ...]) -> None:
     from . import figures
 
@@ -129,14 +138,18 @@ def show(scenario: str, dt: float | None, t_final: float | None, sets: tuple[str
 @click.option("--figure-format", "figure_formats", multiple=True, type=click.Choice(["png", "svg", "pdf"]),
               help="Figure formats (repeatable; default png and svg).")
 @click.option("--mat", is_flag=True, help="Also write MATLAB .mat time series.")
-@click.option("--format", "fmt", type=click.Choice(["parquet", "csv"]), default="parquet", show_default=True,
-              help="Time-series format.")
+@click.option("--format", "fmt", type=click.Choice(["parquet", "csv", "npz"]), default="parquet", show_default=True,
+              help="Time-series format (parquet needs pyarrow; without it, npz).")
 @click.option("--export-every", type=click.IntRange(min=1), default=1, show_default=True,
               help="Keep every N-th recorded sample in the time-series files (metrics use them all).")
 @_guard
 def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, figure_formats, mat: bool,
         fmt: str, export_every: int) -> None:
     """Run SCENARIO and write metrics.json, time series, tables and figures into OUT."""
+    if not no_figures:
+        _require("matplotlib", "plot", "figures", "pass --no-figures")
+    if mat:
+        _require("scipy", "mat", "MATLAB files (--mat)")
     _set_formats(figure_formats)
     from .experiment import run_study
     from .outputs import check_writable, write_run
@@ -180,6 +193,7 @@ def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, fig
 @_guard
 def reproduce(out: Path, sensitivity: bool, figure_formats) -> None:
     """Reproduce both experiments: figures, Tables 2-5, REPORT.md and claims.json in OUT."""
+    _require("matplotlib", "plot", "the figures of the reproduction")
     _set_formats(figure_formats)
     from .outputs import check_writable
     from .report import reproduce as do

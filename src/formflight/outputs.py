@@ -122,13 +122,16 @@ def study_figures(study: Study, sf: ScenarioFile, out: Path, written: list[Path]
 
 
 def _export(res, base: Path, fmt: str, mat: bool) -> None:
-    """One run's time series as Parquet (CSV without pyarrow, or on request) and optionally .mat."""
+    """One run's time series as Parquet (``.npz`` where pyarrow is not installed), CSV or ``.npz`` on
+    request, and optionally .mat."""
     base.parent.mkdir(parents=True, exist_ok=True)
     if fmt == "parquet":
         try:
             res.to_parquet(base.with_suffix(".parquet"))
-        except ImportError:
-            res.to_csv(base.with_suffix(".csv"))
+        except ImportError:  # a core install: numpy's own format, as fast (CSV would take 15 s for experiment 2)
+            res.to_npz(base.with_suffix(".npz"))
+    elif fmt == "npz":
+        res.to_npz(base.with_suffix(".npz"))
     else:
         res.to_csv(base.with_suffix(".csv"))
     if mat:

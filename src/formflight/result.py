@@ -184,13 +184,24 @@ class SimResult:
                 "vehicles": list(self.vehicles)}
 
     def to_csv(self, path: str | os.PathLike) -> Path:
-        """Write all columns to CSV (a JSON sidecar ``<path>.meta.json`` holds config and status)."""
-        df = self.to_dataframe()
+        """Write all columns to CSV, 10 significant digits, ``nan`` where a run stopped (a JSON sidecar
+        ``<path>.meta.json`` holds config and status). Needs numpy only, so a core install writes it."""
+        cols = self.columns()
+        table = np.column_stack([np.asarray(c, dtype=np.float64) for c in cols.values()])
         p = Path(path)
         with atomic_path(p) as tmp:
-            df.to_csv(tmp, index=False, float_format="%.10g")
+            np.savetxt(tmp, table, fmt="%.10g", delimiter=",", header=",".join(cols), comments="")
         with atomic_path(p.with_suffix(p.suffix + ".meta.json")) as tmp:
             tmp.write_text(json.dumps(self._meta(), indent=2))
+        return p
+
+    def to_npz(self, path: str | os.PathLike) -> Path:
+        """Write all columns as one NumPy ``.npz`` archive (uncompressed; ``np.load(path)[name]``), the
+        config and status as the JSON string ``formflight_meta``. Needs numpy only, and is fast
+        (experiment 2, 301 columns of 100,001 rows: 0.4 s, against 15 s for CSV)."""
+        p = Path(path)
+        with atomic_path(p) as tmp, open(tmp, "wb") as f:
+            np.savez(f, **self.columns(), formflight_meta=np.array(json.dumps(self._meta())))
         return p
 
     def to_parquet(self, path: str | os.PathLike) -> Path:
@@ -215,7 +226,10 @@ class SimResult:
 
     def to_mat(self, path: str | os.PathLike) -> Path:
         """Write a MATLAB ``.mat`` file: ``time``, one struct per vehicle with each signal as a matrix, and ``config_json``."""
-        from scipy.io import savemat
+        try:
+            from scipy.io import savemat
+        except ImportError as exc:  # pragma: no cover - depends on the install
+            raise ImportError("MATLAB export needs scipy: pip install 'formflight[mat]'") from exc
 
         data: dict[str, object] = {"time": self.time, "config_json": json.dumps(self._meta())}
         for v in self.vehicles:
