@@ -212,9 +212,9 @@ def bench_rotorpy(quick: bool) -> dict:
                     "observers and sliding-mode laws. The ratio compares simulators, not identical physics."}
 
 
-def _cli(args: list[str], env: dict) -> float:
+def _cli(args: list[str], env: dict, python: str = sys.executable) -> float:
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "formflight.cli", *args], env=env, check=True,
+    subprocess.run([python, "-m", "formflight.cli", *args], env=env, check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return time.perf_counter() - t
 
@@ -241,14 +241,32 @@ def bench_crazyflow(quick: bool) -> dict:
 
 
 def bench_cold_start() -> dict:
-    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
-        cold = _cli(["run", "paper-formation", "--out", f"{out}/a", "--no-figures"], env)
-        warm = _cli(["run", "paper-formation", "--out", f"{out}/b", "--no-figures"], env)
-        warm_fig = _cli(["run", "paper-formation", "--out", f"{out}/c"], env)
-    return {"what": "formflight run paper-formation (dt = 5e-4, 50 s) in a new process; fresh numba cache "
-                    "for the first call", "cold_no_figures_s": cold, "warm_no_figures_s": warm,
-            "warm_with_figures_s": warm_fig}
+    """``formflight run paper-formation`` in new processes: on a fresh install (a new virtual
+    environment, ``pip install '.[all]'`` as a user would, which builds the ahead-of-time kernel;
+    its time is reported), and on numba's JIT alone with a fresh numba cache (``FORMFLIGHT_KERNEL=jit``,
+    the path of an install where the kernel module could not be built)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        venv = Path(tmp) / "venv"
+        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+        py = str(venv / "bin" / "python")
+        t = time.perf_counter()
+        subprocess.run([py, "-m", "pip", "install", "-q", f"{HERE.parent}[all]"], check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        install_s = time.perf_counter() - t
+        meta = json.loads(next((venv / "lib").glob("python*/site-packages/formflight/_kernel_aot.json")).read_text())
+        env = {k: v for k, v in os.environ.items() if not k.startswith(("FORMFLIGHT_", "NUMBA_", "PYTHONPATH"))}
+        env["FORMFLIGHT_KERNEL"] = "aot"  # fail rather than fall back unseen
+        first = _cli(["run", "paper-formation", "--out", f"{tmp}/a", "--no-figures"], env, py)
+        second = _cli(["run", "paper-formation", "--out", f"{tmp}/b", "--no-figures"], env, py)
+        with_fig = _cli(["run", "paper-formation", "--out", f"{tmp}/c"], env, py)
+        jit_env = {**env, "FORMFLIGHT_KERNEL": "jit", "NUMBA_CACHE_DIR": f"{tmp}/numba-cache"}
+        jit_first = _cli(["run", "paper-formation", "--out", f"{tmp}/d", "--no-figures"], jit_env, py)
+        jit_second = _cli(["run", "paper-formation", "--out", f"{tmp}/e", "--no-figures"], jit_env, py)
+    return {"what": "formflight run paper-formation (dt = 5e-4, 50 s, Parquet time series) in a new process, "
+                    "on a fresh install",
+            "install_s": install_s, "kernel_compile_s": meta.get("compile_s"),
+            "cold_no_figures_s": first, "warm_no_figures_s": second, "warm_with_figures_s": with_fig,
+            "jit_cold_no_figures_s": jit_first, "jit_warm_no_figures_s": jit_second}
 
 
 def bench_memory() -> dict:
@@ -423,10 +441,13 @@ def write(results: dict, out: Path) -> None:
     else:
         L.append(f"## 4b. Against crazyflow\n\nNot measured: {cf['why']}.\n")
     c = results["cold_start"]
-    L.append(f"## 5. Start-up\n\n{c['what']}: first call {c['cold_no_figures_s']:.1f} s (compilation included), "
-             f"second call {c['warm_no_figures_s']:.1f} s; with the 10 figures (PNG + SVG) "
-             f"{c['warm_with_figures_s']:.1f} s. The compiled kernel is cached by numba beside the package, or "
-             "where `NUMBA_CACHE_DIR` / `FORMFLIGHT_CACHE_DIR` points for a read-only install.\n")
+    L.append(f"## 5. Start-up\n\n{c['what']}: first call {c['cold_no_figures_s']:.1f} s, second call "
+             f"{c['warm_no_figures_s']:.1f} s; with the 10 figures (PNG + SVG) {c['warm_with_figures_s']:.1f} s. "
+             f"The kernel was compiled during the install, ahead of time (`formflight.aot`): "
+             f"{c['kernel_compile_s']} s of the install's {c['install_s']:.0f} s (`pip install '.[all]'` into a new "
+             "environment, build included). On numba's JIT alone, with a fresh cache (`FORMFLIGHT_KERNEL=jit`, "
+             f"as where the module could not be built): first call {c['jit_cold_no_figures_s']:.1f} s "
+             f"(compilation included), second {c['jit_warm_no_figures_s']:.1f} s.\n")
     mem = results["memory"]
     L.append(f"## 6. Memory\n\n{mem['what']}: {mem['peak_rss_mb']:.0f} MB.\n")
     p = results["profile"]
@@ -545,7 +566,8 @@ def main() -> None:
     tg.append({"what": "speed-up over plain Python + solve_ivp", "measured": f"{res['reference']['speedup']:,.0f}x",
                "target": f">= {TARGETS['speedup_vs_reference']}x",
                "met": res["reference"]["speedup"] >= TARGETS["speedup_vs_reference"]})
-    tg.append({"what": "cold start (first `formflight run paper-formation`, no figures)",
+    tg.append({"what": "cold start (first `formflight run paper-formation` on a fresh install, no figures; the kernel "
+                       f"compiled during the install, {res['cold_start']['kernel_compile_s']} s)",
                "measured": f"{res['cold_start']['cold_no_figures_s']:.1f} s", "target": "<= 10 s",
                "met": res["cold_start"]["cold_no_figures_s"] <= TARGETS["cold_start_s"]})
     tg.append({"what": "second call (no figures)", "measured": f"{res['cold_start']['warm_no_figures_s']:.1f} s",
