@@ -75,11 +75,11 @@ def machine() -> dict:
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             versions[pkg] = None
-    import numba
+    from formflight import aot
 
-    return {"cpu": model, "cores": os.cpu_count(), "numba_threads": numba.config.NUMBA_NUM_THREADS,
-            "threading_layer": numba.config.THREADING_LAYER, "python": platform.python_version(),
-            "platform": platform.platform(), "versions": versions}
+    k = aot.kernel()
+    return {"cpu": model, "cores": os.cpu_count(), "kernel": k.kind, "kernel_origin": k.origin,
+            "python": platform.python_version(), "platform": platform.platform(), "versions": versions}
 
 
 # --------------------------------------------------------------------------- scenarios
@@ -391,7 +391,8 @@ def write(results: dict, out: Path) -> None:
     si0, si1 = results["speed_index_before"], results["speed_index_after"]
     L = ["# formflight benchmarks\n",
          f"Measured by `make bench` on {results['date']}: {m['cpu']}, {m['cores']} cores, Python {m['python']}, "
-         f"numba {m['versions']['numba']} ({m['threading_layer']} threading, {m['numba_threads']} threads), "
+         f"numba {m['versions']['numba']} (kernel: {'ahead-of-time module' if m['kernel'] == 'aot' else 'JIT'}; "
+         f"runs and formation levels on Python threads, one per core), "
          f"numpy {m['versions']['numpy']}, scipy {m['versions']['scipy']}, RotorPy {m['versions']['rotorpy']}. "
          f"All figures below come from this one run; times are medians (min-max in brackets). Speed index of "
          f"this machine (a fixed pure-Python loop, see the last section): {si0['median_s']:.2f} s before the "
