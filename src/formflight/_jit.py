@@ -8,6 +8,7 @@ beside the sources or, where they are not writable, in the user's cache folder.
 from __future__ import annotations
 
 import os
+import threading
 import time
 
 if "FORMFLIGHT_CACHE_DIR" in os.environ and "NUMBA_CACHE_DIR" not in os.environ:
@@ -69,6 +70,7 @@ class Deferred:
 
 _deferred: list[Deferred] = []
 _numba = None
+_lock = threading.RLock()  # two threads calling deferred functions at once set numba up once
 
 
 def _decorator(options: dict):
@@ -89,6 +91,11 @@ jit_inline = _decorator(INLINE_OPTIONS)
 def materialize():
     """Import numba, make every deferred function a dispatcher and rebind the package's globals
     (idempotent). Returns the numba module."""
+    with _lock:
+        return _materialize()
+
+
+def _materialize():
     global _numba
     if _numba is not None:
         return _numba

@@ -37,6 +37,7 @@ import platform
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -123,6 +124,7 @@ class Kernel:
 
 _loaded: dict[str, Kernel] = {}
 _why_not: list[str] = []
+_lock = threading.RLock()  # the engine's threads may ask for the kernel at the same moment
 
 
 def _try_load() -> Kernel | None:
@@ -165,6 +167,14 @@ def kernel() -> Kernel:
     choice = os.environ.get(ENV_CHOICE, "auto").strip().lower() or "auto"
     if choice not in ("auto", "aot", "jit"):
         raise ConfigError(ENV_CHOICE, repr(choice), "'auto', 'aot' or 'jit'")
+    k = _loaded.get(choice)
+    if k is not None:
+        return k
+    with _lock:
+        return _choose(choice)
+
+
+def _choose(choice: str) -> Kernel:
     if choice in _loaded:
         return _loaded[choice]
     k = None
@@ -200,8 +210,9 @@ def build(dest: Path | None = None, *, timeout: float = 1800.0) -> Path:
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="formflight-aot-") as tmp:
         env = dict(os.environ)
-        # numba's cache must not serve the jitted kernel: pycc links the kernel's LLVM IR, which a
-        # function loaded from the cache (object code only) no longer has
+        # an empty numba cache: numba checks a cached function against its own source file only, so
+        # a cached kernel compiled against an older callee would be built into a module whose digest
+        # says it is current (with a warm, valid cache the build takes 9 s instead of 30 s)
         env["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba-cache")
         env["PYTHONPATH"] = os.pathsep.join([str(PACKAGE_DIR.parent)] + [p for p in [env.get("PYTHONPATH")] if p])
         cmd = "import sys; from formflight.aot import _main; sys.exit(_main(sys.argv[1:]))"
@@ -270,6 +281,7 @@ def _main(argv: list[str]) -> int:
     ap.add_argument("--work", type=Path, default=None)
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
+    digest = source_digest()  # of the sources as they are compiled now, not as they may be after the build
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # numba.pycc announces its pending deprecation
         import llvmlite.binding as llb
@@ -303,7 +315,9 @@ def _main(argv: list[str]) -> int:
     tmp_target = target.with_name(target.name + ".tmp")
     shutil.copyfile(built, tmp_target)
     os.replace(tmp_target, target)  # (a process that has the old module loaded keeps its mapping)
-    meta = {"source_digest": source_digest(), "cpu_flags": cpu_flags(), "cpu_name": cc.target_cpu,
+    if source_digest() != digest:
+        raise RuntimeError("the kernel's sources changed during the build: not kept (build again)")
+    meta = {"source_digest": digest, "cpu_flags": cpu_flags(), "cpu_name": cc.target_cpu,
             "numba": numba.__version__, "python": platform.python_version(), "compile_s": round(t_compile, 1),
             "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     meta_path = a.out / (MODULE + ".json")
