@@ -310,13 +310,13 @@ def _main(argv: list[str]) -> int:
     built = work / cc.output_file
     t_compile = time.perf_counter() - t0
     _verify(built)
+    if source_digest() != digest:
+        raise RuntimeError("the kernel's sources changed during the build: not kept (build again)")
     a.out.mkdir(parents=True, exist_ok=True)
     target = module_file(a.out)
     tmp_target = target.with_name(target.name + ".tmp")
     shutil.copyfile(built, tmp_target)
     os.replace(tmp_target, target)  # (a process that has the old module loaded keeps its mapping)
-    if source_digest() != digest:
-        raise RuntimeError("the kernel's sources changed during the build: not kept (build again)")
     meta = {"source_digest": digest, "cpu_flags": cpu_flags(), "cpu_name": cc.target_cpu,
             "numba": numba.__version__, "python": platform.python_version(), "compile_s": round(t_compile, 1),
             "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
