@@ -111,8 +111,9 @@ def _materialize():
     for d in _deferred:
         d.dispatcher = numba.njit(**d.options)(d.py_func_)
     _numba = numba
+    package = __name__.rpartition(".")[0]  # "formflight" (or the name benchmarks/ab.py imports a second copy under)
     for name, mod in list(sys.modules.items()):
-        if (name == "formflight" or name.startswith("formflight.")) and mod is not None:
+        if (name == package or name.startswith(package + ".")) and mod is not None:
             for key, value in list(vars(mod).items()):
                 if isinstance(value, Deferred):
                     setattr(mod, key, value.dispatcher)
