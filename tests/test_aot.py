@@ -145,3 +145,15 @@ def test_deferred_functions_are_numba_functions_on_first_use():
             "v = user(-4.0)\n"
             "print(before, type(m.sig).__name__, v == -math.sqrt(4.0) + 1.0)")
     assert _python(code, FORMFLIGHT_KERNEL="jit") == "('Deferred', False) CPUDispatcher True"
+
+
+def test_a_read_only_install_builds_into_the_user_cache(tmp_path, monkeypatch):
+    """Where the package folder is not writable the module goes to FORMFLIGHT_CACHE_DIR, else
+    $XDG_CACHE_HOME/formflight, and the search looks there after the package folder."""
+    monkeypatch.setattr(aot.os, "access", lambda path, mode: False)
+    monkeypatch.delenv("FORMFLIGHT_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert aot.writable_target() == tmp_path / "xdg" / "formflight"
+    monkeypatch.setenv("FORMFLIGHT_CACHE_DIR", str(tmp_path / "mine"))
+    assert aot.writable_target() == tmp_path / "mine"
+    assert aot.locations() == [aot.PACKAGE_DIR, tmp_path / "mine"]

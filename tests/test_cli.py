@@ -221,3 +221,29 @@ def test_compile_notice_speaks_for_the_drivers_only():
     assert len(lines) == 2, lines
     assert "compiling the simulation kernel (run_one)" in lines[0]
     assert lines[1].startswith("formflight: kernel compiled in ")
+    with announce_compilation(lines.append, "/x/_kernel_aot.so: built from other sources"):
+        send(ev.EventStatus.START, kernel.run_range)
+        send(ev.EventStatus.END, kernel.run_range)
+    assert "(no ahead-of-time kernel to use: /x/_kernel_aot.so: built from other sources; `formflight warmup` " \
+           "builds it)" in lines[2], lines
+
+
+def test_warmup_falls_back_to_the_jit_where_the_build_fails(monkeypatch):
+    """No usable module and a failing build (say, no C compiler): warmup says so, compiles the JIT
+    kernel instead and exits 0; runs then use the JIT."""
+    from formflight import aot
+
+    monkeypatch.setenv(aot.ENV_CHOICE, "auto")  # (warmup sets it; restored after the test)
+    monkeypatch.setattr(aot, "_loaded", {})
+    monkeypatch.setattr(aot, "_try_load", lambda: None)
+
+    def fail(dest=None, **kw):
+        raise RuntimeError("building the kernel module failed (exit 1): no C compiler")
+
+    monkeypatch.setattr(aot, "build", fail)
+    res = CliRunner().invoke(main, ["warmup"])
+    assert res.exit_code == 0, res.output
+    assert "the ahead-of-time kernel was not built, runs use numba's JIT: building the kernel module failed" \
+           in res.output
+    assert "just-in-time kernel ready in numba's cache" in res.output
+    assert res.output.strip().endswith("runs use the just-in-time kernel")

@@ -135,8 +135,9 @@ class _CompileNotice:
 
     DRIVERS = ("run_one", "run_range")
 
-    def __init__(self, echo) -> None:
+    def __init__(self, echo, why: str = "") -> None:
         self.echo = echo
+        self.why = why
         self.current = None
         self.t0 = 0.0
 
@@ -154,7 +155,9 @@ class _CompileNotice:
             self.current = d
             self.t0 = time.perf_counter()
             self.echo(f"formflight: compiling the simulation kernel ({self.current.py_func.__name__}) into numba's "
-                      "cache: once per install or update, 10-30 s on a 2-core machine ...")
+                      "cache: once per install or update, 10-30 s on a 2-core machine"
+                      + (f" (no ahead-of-time kernel to use: {self.why}; `formflight warmup` builds it)" if self.why
+                         else "") + " ...")
 
     def on_end(self, event) -> None:
         if self.current is not None and self._dispatcher(event) is self.current:
@@ -162,12 +165,13 @@ class _CompileNotice:
             self.current = None
 
 
-def announce_compilation(echo):
-    """Context manager: report kernel compilations through ``echo`` while it is active (sets numba up)."""
+def announce_compilation(echo, why: str = ""):
+    """Context manager: report kernel compilations through ``echo`` while it is active (sets numba up);
+    ``why``: why the ahead-of-time kernel is not used, said with the first line."""
     materialize()
     import numba.core.event as event
 
     class CompileNotice(_CompileNotice, event.Listener):
         pass
 
-    return event.install_listener("numba:compile", CompileNotice(echo))
+    return event.install_listener("numba:compile", CompileNotice(echo, why))

@@ -58,7 +58,8 @@ def announce_compilation(echo):
         return contextlib.nullcontext()
     from ._jit import announce_compilation as announce
 
-    return announce(echo)
+    why = "; ".join(aot.why_not()) if os.environ.get(aot.ENV_CHOICE, "auto") != "jit" else ""
+    return announce(echo, why)
 
 
 def _overrides(dt: float | None, t_final: float | None, sets: tuple[str, ...]) -> dict:
