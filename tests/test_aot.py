@@ -53,15 +53,27 @@ def test_ahead_of_time_kernel_equals_the_jit_bit_for_bit(monkeypatch):
         assert json.dumps(ra.summary, sort_keys=True) == json.dumps(rj.summary, sort_keys=True)
 
 
+@needs_module
+def test_step_by_step_controller_equals_the_jit_bit_for_bit(monkeypatch):
+    """The step-by-step controller (formflight.stepper) gives the same commands, exactly, on either kernel."""
+    monkeypatch.setenv(aot.ENV_CHOICE, "aot")
+    a = aot._stepper_outputs(500)
+    monkeypatch.setenv(aot.ENV_CHOICE, "jit")
+    j = aot._stepper_outputs(500)
+    assert np.all(np.isfinite(a)) and np.array_equal(a, j)
+
+
 def test_declared_signature_is_the_one_the_jit_infers(monkeypatch):
-    """The argument types the module is built with are those the engine's calls give the JIT."""
+    """The argument types the module is built with are those the engine's and the stepper's calls give the JIT."""
     from formflight import kernel
 
     monkeypatch.setenv(aot.ENV_CHOICE, "jit")
     ff.simulate(formation_scenario(t_final=0.01), threads=1)
     ff.simulate_batch([circle_scenario(t_final=0.01)] * 2, threads=2)
+    aot._stepper_outputs(3)
     assert aot._signature(aot.RUN_ONE_ARGS).args in kernel.run_one.signatures
     assert aot._signature(aot.run_range_args()).args in kernel.run_range.signatures
+    assert aot._signature(aot.TRACKING_STEP_ARGS).args in kernel.tracking_step.signatures
 
 
 def _fake_build(folder, **meta) -> None:

@@ -1,11 +1,12 @@
 """The simulation kernel compiled ahead of time: an extension module that needs no numba to run.
 
-numba compiles the kernel (:func:`formflight.kernel.run_one`, :func:`formflight.kernel.run_range`)
-just in time, 15-30 s on a 2-core machine, and even a warm start from its cache costs about
-1.3 s (importing numba, then setting up its typing and lowering registries, which imports
-``scipy.linalg``). Here numba's ahead-of-time compiler (``numba.pycc``) builds the same two
-functions once into ``_kernel_aot.<ext>``, a plain extension module that depends on libm
-only; the engine then calls it and numba is never imported.
+numba compiles the kernel (:func:`formflight.kernel.run_one`, :func:`formflight.kernel.run_range`,
+and the step-by-step controller's :func:`formflight.kernel.tracking_step`) just in time, 15-30 s
+on a 2-core machine, and even a warm start from its cache costs about 1.3 s (importing numba,
+then setting up its typing and lowering registries, which imports ``scipy.linalg``). Here
+numba's ahead-of-time compiler (``numba.pycc``) builds the same three functions once into
+``_kernel_aot.<ext>``, a plain extension module that depends on libm only; the engine (and
+the stepper) then call it, and the engine never imports numba.
 
 Faithfulness. The exported entry points are thin wrappers that call the jitted functions
 themselves, so every function of the kernel is compiled with the project's options
@@ -64,6 +65,9 @@ RUN_ONE_ARGS = (
 #: Arguments of run_range: two run indices, then run_one's with one more (leading) run axis on
 #: the per-run arrays.
 PER_RUN = (0, 1, 2, 3, 5, 6, 7, 17, 18, 19, 20, 23, 24, 25, 26, 27, 28, 29, 30, 31)
+#: Arguments of tracking_step (the step-by-step controller, :mod:`formflight.stepper`).
+TRACKING_STEP_ARGS = ("f8", "f8", ("f8", 2), ("f8", 2), ("i8", 2), ("f8", 2), ("f8", 3), ("f8", 4), ("f8", 3),
+                      ("f8", 2), ("f8", 2), ("i8", 1), ("f8", 2), ("f8", 2), ("f8", 1), ("f8", 2))
 ENV_CHOICE = "FORMFLIGHT_KERNEL"
 
 
@@ -119,7 +123,8 @@ class Kernel:
     kind: str  # "aot" or "jit"
     run_one: Any
     run_range: Any
-    origin: str  # the module's path, or "numba JIT (cache: ...)"
+    tracking_step: Any
+    origin: str  # the module's path, or "numba JIT"
 
 
 _loaded: dict[str, Kernel] = {}
@@ -157,7 +162,7 @@ def _try_load() -> Kernel | None:
         except ImportError as err:
             _why_not.append(f"{so}: does not load ({err})")
             continue
-        return Kernel("aot", mod.run_one, mod.run_range, str(so))
+        return Kernel("aot", mod.run_one, mod.run_range, mod.tracking_step, str(so))
     return None
 
 
@@ -186,7 +191,7 @@ def _choose(choice: str) -> Kernel:
     if k is None:
         from . import kernel as jit_kernel
 
-        k = Kernel("jit", jit_kernel.run_one, jit_kernel.run_range, "numba JIT")
+        k = Kernel("jit", jit_kernel.run_one, jit_kernel.run_range, jit_kernel.tracking_step, "numba JIT")
     _loaded[choice] = k
     if k.kind == "aot":
         _loaded["aot"] = k
@@ -256,17 +261,44 @@ def _verify(path: Path) -> None:
     s = load("paper-formation", {"sim.t_final": 0.5}).scenario
     c = load("paper-circle", {"sim.t_final": 0.5}).scenario
     results = {}
-    for kind, k in (("aot", Kernel("aot", mod.run_one, mod.run_range, str(path))),
-                    ("jit", Kernel("jit", jit_kernel.run_one, jit_kernel.run_range, "numba JIT"))):
+    for kind, k in (("aot", Kernel("aot", mod.run_one, mod.run_range, mod.tracking_step, str(path))),
+                    ("jit", Kernel("jit", jit_kernel.run_one, jit_kernel.run_range, jit_kernel.tracking_step,
+                                   "numba JIT"))):
         _loaded["auto"] = k
         os.environ[ENV_CHOICE] = "auto"
         runs = [engine.simulate(s, threads=1), engine.simulate(s, threads=3)]
         runs += list(engine.simulate_batch([c, c.replace(seed=1)], threads=2).runs)
         results[kind] = runs
+        results[kind + " stepper"] = _stepper_outputs()
     _loaded.clear()
     for a, b in zip(results["aot"], results["jit"]):
         if not (np.array_equal(a.state, b.state, equal_nan=True) and np.array_equal(a.aux, b.aux, equal_nan=True)):
             raise RuntimeError("the built module's recordings differ from the JIT's: not kept")
+    if not np.array_equal(results["aot stepper"], results["jit stepper"]):
+        raise RuntimeError("the built module's step-by-step controller differs from the JIT's: not kept")
+
+
+def _stepper_outputs(steps: int = 300):
+    """The commands of a step-by-step controller (:mod:`formflight.stepper`) flying a plant on the
+    circle at 1 kHz under a constant disturbance of 0.5 on every channel (RK4 outside the engine),
+    one row per call."""
+    import numpy as np
+
+    from .dynamics import plant_rhs
+    from .params import PAPER
+    from .stepper import TrackingController
+    from .trajectories import circle
+
+    ctrl, ref, x, dt, dist = TrackingController(), circle(), np.zeros(12), 1e-3, np.full(6, 0.5)
+    out = np.empty((steps, 4))
+    for k in range(steps):
+        u = out[k] = ctrl.update(k * dt, x, ref)
+        k1 = plant_rhs(x, u, dist, PAPER)
+        k2 = plant_rhs(x + dt / 2 * k1, u, dist, PAPER)
+        k3 = plant_rhs(x + dt / 2 * k2, u, dist, PAPER)
+        k4 = plant_rhs(x + dt * k3, u, dist, PAPER)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return out
 
 
 def _main(argv: list[str]) -> int:
@@ -306,6 +338,8 @@ def _main(argv: list[str]) -> int:
     cc.target_cpu = llb.get_host_cpu_name()  # as the JIT (pycc's default is a generic x86-64)
     cc.export("run_one", _signature(RUN_ONE_ARGS))(_entry("run_one", K.run_one, len(RUN_ONE_ARGS)))
     cc.export("run_range", _signature(run_range_args()))(_entry("run_range", K.run_range, len(run_range_args())))
+    cc.export("tracking_step", _signature(TRACKING_STEP_ARGS))(_entry("tracking_step", K.tracking_step,
+                                                                     len(TRACKING_STEP_ARGS)))
     cc.compile()
     built = work / cc.output_file
     t_compile = time.perf_counter() - t0

@@ -584,6 +584,27 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
 
 
 @jit
+def tracking_step(t_ref, h, X, mp, ci, g, ref, dist, dsamp, dc, rc, role, held, aux, wk, dX):
+    """One call of :meth:`formflight.stepper.TrackingController.update` on its one vehicle (index 0).
+
+    The time cache at ``t_ref``; then, for ``h > 0``, the internal states (observer (21),
+    integrators z of (34), command filter, actuator) advanced by forward Euler over h,
+    ``X[12:] += h * X'[12:]``, with the measured plant state already in ``X[:12]`` and the
+    command held since the previous call; then the controller update (33)-(34), (4), whose
+    outputs land in ``held``. A plain compiled function (not inlined), so that the
+    ahead-of-time module (:mod:`formflight.aot`) exports it with the project's options.
+    """
+    fill_time_cache(t_ref, 0, ci, g, ref, dist, dsamp, dc, rc, role)
+    if h > 0.0:
+        for j in range(dX.shape[1]):
+            dX[0, j] = 0.0
+        vehicle_derivative(0, X, mp, mp, ci, g, dc, rc, held, dX, wk)
+        for j in range(12, X.shape[1]):
+            X[0, j] += h * dX[0, j]
+    vehicle_update(0, X, mp, ci, g, dc, rc, held, aux, wk)
+
+
+@jit
 def run_range(b0, b1, X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
               bound, rec_state, rec_aux, status, summ, band, t_steady, wk, aux, held_scratch, kk, xs, dc, rc, stage_state,
               stage_aux, active, role, tslot, tape):

@@ -68,6 +68,8 @@ class TrackingController:
         self._dist = np.full((1, 6, 1, L.ND), np.inf)
         self._dsamp = np.zeros((0, 1, 6))
         self._wk = np.empty(64)
+        self._dc, self._rc = np.zeros((1, 6)), np.zeros((1, 12))  # the time cache's disturbances and references
+        self._dx = np.zeros((1, L.NS))
         self.reset()
 
     def reset(self) -> None:
@@ -107,18 +109,15 @@ class TrackingController:
 
     def update(self, t: float, state: np.ndarray, reference: Reference | Mapping) -> np.ndarray:
         """Advance to time t with the measured 12-state and return ``[u1, u2, u3, u4]``."""
-        from .kernel import fill_time_cache, vehicle_derivative, vehicle_update
+        from . import aot
 
         x = np.asarray(state, dtype=float)
         if x.shape != (12,) or not np.all(np.isfinite(x)):
             raise ConfigError("state", x.shape if x.shape != (12,) else "non-finite",
                               "12 finite values [x, y, z, phi, theta, psi, and their rates]")
         rows, t_ref = self._reference_rows(t, reference)
-        dc = np.zeros((1, 6))
-        rc = np.zeros((1, 12))
-        fill_time_cache(t_ref, 0, self._ci, self._g, rows, self._dist, self._dsamp, dc, rc, self._role)
+        h = 0.0
         if self._t is None:
-            self._x[0, :12] = x
             self._x[0, L.XHAT:L.XHAT + 6] = x[6:12]
             self._x[0, L.FILT] = x[3]
             self._x[0, L.FILT + 3] = x[4]
@@ -127,13 +126,9 @@ class TrackingController:
             h = float(t) - self._t
             if h < 0:
                 raise ConfigError("t", t, f">= the previous call's time {self._t}")
-            if h > 0:
-                self._x[0, :12] = x
-                dx = np.zeros_like(self._x)
-                vehicle_derivative(0, self._x, self._mp, self._mp, self._ci, self._g, dc, rc, self._held, dx,
-                                   self._wk)
-                self._x[0, 12:] += h * dx[0, 12:]
         self._x[0, :12] = x
+        aot.kernel().tracking_step(float(t_ref), h, self._x, self._mp, self._ci, self._g, rows, self._dist,
+                                   self._dsamp, self._dc, self._rc, self._role, self._held, self._aux, self._wk,
+                                   self._dx)
         self._t = float(t)
-        vehicle_update(0, self._x, self._mp, self._ci, self._g, dc, rc, self._held, self._aux, self._wk)
         return self._held[0, L.H_U:L.H_U + 4].copy()
