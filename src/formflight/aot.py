@@ -34,8 +34,6 @@ import importlib.machinery
 import importlib.util
 import json
 import os
-import platform
-import subprocess
 import sys
 import tempfile
 import threading
@@ -95,6 +93,8 @@ def cpu_flags() -> list[str]:
                     return sorted(set(line.split(":", 1)[1].split()))
     except OSError:
         pass
+    import platform
+
     return [f"{platform.machine()}:{platform.processor()}"]
 
 
@@ -211,6 +211,8 @@ def writable_target() -> Path:
 def build(dest: Path | None = None, *, timeout: float = 1800.0) -> Path:
     """Build the module into ``dest`` (default :func:`writable_target`) in a fresh Python process
     and return its path. Raises RuntimeError, with the build's own output, if it fails."""
+    import subprocess
+
     dest = Path(dest) if dest is not None else writable_target()
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="formflight-aot-") as tmp:
@@ -305,6 +307,7 @@ def _main(argv: list[str]) -> int:
     """The build process (see :func:`build`), arguments ``--out DIR --work TMP``: compile, verify,
     then move the module into DIR."""
     import argparse
+    import platform
     import shutil
     import warnings
 

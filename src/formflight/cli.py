@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -221,6 +220,8 @@ def warmup(also_jit: bool, rebuild: bool) -> None:
     The kernel is compiled ahead of time into an extension module (see formflight.aot); where
     that build fails (e.g. no C compiler), numba's just-in-time kernel is compiled into its cache.
     """
+    import subprocess
+
     from . import aot, engine, scenario_file
 
     t0 = time.perf_counter()
