@@ -2,8 +2,8 @@
 process while it repeats warm runs, then the samples grouped by shared object.
 
 Usage: python benchmarks/sampled_profile.py {circle,batch} OUT.data
-Prints one JSON line: the share of samples in the compiled kernel ("[JIT]"), libm, the
-operating system kernel and the rest. Run by ``benchmarks/run.py`` when ``perf`` exists.
+Prints one JSON line: the share of samples in the compiled kernel (numba's "[JIT]" code or the
+ahead-of-time module), libm, the operating system kernel and the rest. Run by ``benchmarks/run.py`` when ``perf`` exists.
 """
 
 from __future__ import annotations
@@ -47,8 +47,9 @@ def main() -> None:
         if not parts or not parts[0].endswith("%"):
             continue
         pct, dso = float(parts[0].rstrip("%")), " ".join(parts[1:])
-        key = ("jit" if "[JIT]" in dso else "libm" if "libm" in dso else
-               "os_kernel" if "kernel" in dso else "other")
+        # the compiled kernel: numba's JIT code ("[JIT]"), or the ahead-of-time module (_kernel_aot...so)
+        key = ("jit" if "[JIT]" in dso or "_kernel_aot" in dso else "libm" if "libm" in dso else
+               "os_kernel" if "kernel.kallsyms" in dso or dso == "[kernel]" else "other")
         share[key] += pct
     print(json.dumps(share))
 
