@@ -303,7 +303,8 @@ def _advance_run(b: int, packed: Packed, sim, k0: int, k1: int, x, held, rec_sta
                  active, role, tslot, tape) -> None:
     """One :func:`formflight.kernel.run_one` call for run ``b`` of ``packed``, steps k0 to k1, on the
     calling thread (``x`` ... ``summ`` and ``work``: that run's arrays)."""
-    aot.kernel().run_one(x, held, packed.pp[b], packed.mp[b], packed.ci, packed.g[b], packed.ref[b], packed.dist[b], packed.dsamp,
+    run_one = aot.kernel().run_one  # the ahead-of-time module's, or numba's JIT (see formflight.aot)
+    run_one(x, held, packed.pp[b], packed.mp[b], packed.ci, packed.g[b], packed.ref[b], packed.dist[b], packed.dsamp,
             sim.dt, k0, k1, sim.n_steps, sim.control_every, sim.record_every,
             _method_code(sim), sim.divergence_bound, rec_state, rec_aux, status, summ,
             sim.summary_band, sim.steady_start, *work, active, role, tslot, tape)
