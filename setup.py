@@ -27,6 +27,8 @@ class BuildKernel(build_ext):
             path = aot.build(dest)
             print(f"formflight: ahead-of-time kernel built: {path}")
         except Exception as err:  # the package works without it
+            for stale in dest.glob("_kernel_aot*"):  # an earlier build's, left in build/: not shipped
+                stale.unlink()
             if os.environ.get("FORMFLIGHT_REQUIRE_AOT"):
                 raise
             print(f"formflight: WARNING: the ahead-of-time kernel was not built; runs will compile numba's "
