@@ -228,6 +228,22 @@ def test_compile_notice_speaks_for_the_drivers_only():
            "builds it)" in lines[2], lines
 
 
+def test_info_names_the_kernel_and_why(tmp_path, monkeypatch):
+    """`formflight info` says which kernel runs use; where the ahead-of-time one is not used, why."""
+    from formflight import aot
+
+    monkeypatch.setenv(aot.ENV_CHOICE, "auto")
+    monkeypatch.setattr(aot, "_loaded", {})
+    monkeypatch.setattr(aot, "locations", lambda: [tmp_path])
+    res = invoke("info")
+    assert res.exit_code == 0, res.output
+    assert "kernel: numba's JIT" in res.output
+    assert f"ahead-of-time kernel not used: {tmp_path}: not built" in res.output
+    monkeypatch.setenv(aot.ENV_CHOICE, "fast")
+    text = one_line_error(invoke("info"))
+    assert "FORMFLIGHT_KERNEL" in text and "'fast'" in text and "'auto', 'aot' or 'jit'" in text
+
+
 def test_warmup_falls_back_to_the_jit_where_the_build_fails(monkeypatch):
     """No usable module and a failing build (say, no C compiler): warmup says so, compiles the JIT
     kernel instead and exits 0; runs then use the JIT."""

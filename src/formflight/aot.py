@@ -171,7 +171,7 @@ def kernel() -> Kernel:
     valid, else the JIT), ``aot`` or ``jit``. Loaded once per process and choice."""
     choice = os.environ.get(ENV_CHOICE, "auto").strip().lower() or "auto"
     if choice not in ("auto", "aot", "jit"):
-        raise ConfigError(ENV_CHOICE, repr(choice), "'auto', 'aot' or 'jit'")
+        raise ConfigError(ENV_CHOICE, choice, "'auto', 'aot' or 'jit'")
     k = _loaded.get(choice)
     if k is not None:
         return k
@@ -186,7 +186,7 @@ def _choose(choice: str) -> Kernel:
     if choice != "jit":
         k = _loaded.get("aot") or _try_load()
         if k is None and choice == "aot":
-            raise ConfigError(ENV_CHOICE, "'aot'", "a built kernel module; none is usable here: "
+            raise ConfigError(ENV_CHOICE, "aot", "a built kernel module; none is usable here: "
                               + "; ".join(_why_not) + " (build it: formflight warmup)")
     if k is None:
         from . import kernel as jit_kernel

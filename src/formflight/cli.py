@@ -248,5 +248,28 @@ def warmup(also_jit: bool, rebuild: bool) -> None:
     click.echo(f"runs use the {'ahead-of-time' if k.kind == 'aot' else 'just-in-time'} kernel")
 
 
+@main.command()
+@_guard
+def info() -> None:
+    """Say which compiled kernel runs use here, where it lies, and why the ahead-of-time one is not used
+    where it is not (builds nothing; ``formflight warmup`` does)."""
+    import platform
+
+    from . import __version__, aot
+
+    k = aot.kernel()
+    click.echo(f"formflight {__version__}, Python {platform.python_version()}")
+    if k.kind == "aot":
+        meta = json.loads((Path(k.origin).parent / (aot.MODULE + ".json")).read_text())
+        click.echo(f"kernel: ahead of time, {k.origin} (built {meta.get('built_utc')} by numba {meta.get('numba')} "
+                   f"for {meta.get('cpu_name')}, compiled in {meta.get('compile_s')} s); numba is not imported")
+    else:
+        click.echo("kernel: numba's JIT (compiled on first use into numba's cache, then loaded from it)")
+        for why in aot.why_not():
+            click.echo(f"  ahead-of-time kernel not used: {why}")
+        if aot.why_not():
+            click.echo("  `formflight warmup` builds it")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()
