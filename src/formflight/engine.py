@@ -20,6 +20,7 @@ import numpy as np
 
 from . import aot
 from . import layout as L
+from ._threads import run_on_daemons
 from .controllers import ControllerKind
 from .errors import ConfigError
 from .result import STATE_NAMES, STATUS_TEXT, BatchResult, SimResult
@@ -312,7 +313,7 @@ def _advance_run(b: int, packed: Packed, sim, k0: int, k1: int, x, held, rec_sta
 
 def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, threads):
     """Every run with all its vehicles in one kernel call per chunk: runs over threads for a batch."""
-    import threading
+    import functools
 
     n = sim.n_steps
     nrec = rec_state.shape[-1]
@@ -329,16 +330,12 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
         touch = _FirstTouch((rec_state, rec_aux), -(-k_touch // sim.record_every))
     n_threads = 1 if calling_thread else min(nb, _thread_count(threads))
     cuts = [nb * j // n_threads for j in range(n_threads + 1)]  # each thread one contiguous range of runs
-    errors: list[BaseException] = []
 
     def advance_range(b0: int, b1: int, k0: int, k1: int) -> None:
-        try:
-            aot.kernel().run_range(b0, b1, x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref,
-                                   packed.dist, packed.dsamp, sim.dt, k0, k1, n, sim.control_every,
-                                   sim.record_every, _method_code(sim), sim.divergence_bound, rec_state, rec_aux,
-                                   status, summ, sim.summary_band, sim.steady_start, *work, active, role, tslot, tape)
-        except BaseException as exc:  # surfaced on the calling thread
-            errors.append(exc)
+        aot.kernel().run_range(b0, b1, x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref,
+                               packed.dist, packed.dsamp, sim.dt, k0, k1, n, sim.control_every,
+                               sim.record_every, _method_code(sim), sim.divergence_bound, rec_state, rec_aux,
+                               status, summ, sim.summary_band, sim.steady_start, *work, active, role, tslot, tape)
 
     try:
         k0 = 0
@@ -355,15 +352,9 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
                     if status[b, 0] == L.S_OK:
                         _advance_run(b, packed, sim, k0, k1, x[b], held[b], rec_state[b], rec_aux[b], status[b],
                                      summ[b], [w[b] for w in work], active, role, tslot, tape)
-            else:  # daemons: an interrupt ends the command without waiting for them
-                pool = [threading.Thread(target=advance_range, args=(cuts[j], cuts[j + 1], k0, k1), daemon=True)
-                        for j in range(n_threads)]
-                for th in pool:
-                    th.start()
-                for th in pool:
-                    th.join()
-                if errors:
-                    raise errors[0]
+            else:
+                run_on_daemons([functools.partial(advance_range, cuts[j], cuts[j + 1], k0, k1)
+                                for j in range(n_threads)])
             if progress is not None:
                 progress(k1 / n)
             if k1 >= n or np.all(status[:, 0] != L.S_OK):

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._threads import run_on_daemons
 from .controllers import ControllerConfig, ControllerKind, NSTSTSMGains, equal_gain_baseline, scale_gains
 from .engine import simulate
 from .errors import ConfigError
@@ -150,29 +151,23 @@ def run_study(sf: ScenarioFile, rule: str | None = None,
         results = [one(k) for k in range(len(vs))]
     else:
         results: list = [None] * len(vs)
-        errors: list[BaseException] = []
+        failed: list[int] = []  # variants whose run raised: the other workers take no new one
         queue = list(range(len(vs)))
 
         def worker() -> None:
             while True:
                 with lock:
-                    if not queue or errors:
+                    if not queue or failed:
                         return
                     k = queue.pop(0)
                 try:
                     results[k] = one(k)
-                except BaseException as exc:  # raised on the calling thread below
+                except BaseException:  # raised on the calling thread by run_on_daemons
                     with lock:
-                        errors.append(exc)
-                    return
+                        failed.append(k)
+                    raise
 
-        pool = [threading.Thread(target=worker, daemon=True) for _ in range(n_threads)]
-        for th in pool:
-            th.start()
-        for th in pool:
-            th.join()
-        if errors:
-            raise errors[0]
+        run_on_daemons([worker] * n_threads)
     for v, r in zip(vs, results):
         study.results[v.label] = r
     return study
