@@ -19,7 +19,7 @@ from .test_engine import split_variant
 
 def _built() -> aot.Kernel | None:
     try:
-        return aot._try_load()
+        return aot._try_load()[0]
     finally:
         aot._loaded.clear()
 
@@ -80,7 +80,7 @@ def _fake_build(folder, **meta) -> None:
     aot.module_file(folder).write_bytes(b"not a module")
     info = {"source_digest": aot.source_digest(), "cpu_flags": aot.cpu_flags()}
     info.update(meta)
-    (folder / (aot.MODULE + ".json")).write_text(json.dumps(info))
+    aot.meta_file(folder).write_text(json.dumps(info))
 
 
 @pytest.mark.parametrize("meta, reason", [

@@ -251,7 +251,7 @@ def test_warmup_falls_back_to_the_jit_where_the_build_fails(monkeypatch):
 
     monkeypatch.setenv(aot.ENV_CHOICE, "auto")  # (warmup sets it; restored after the test)
     monkeypatch.setattr(aot, "_loaded", {})
-    monkeypatch.setattr(aot, "_try_load", lambda: None)
+    monkeypatch.setattr(aot, "_try_load", lambda: (None, ["(no module)"]))
 
     def fail(dest=None, **kw):
         raise RuntimeError("building the kernel module failed (exit 1): no C compiler")

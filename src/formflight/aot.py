@@ -38,7 +38,7 @@ import sys
 import tempfile
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -116,54 +116,60 @@ def module_file(folder: Path) -> Path:
     return folder / (MODULE + importlib.machinery.EXTENSION_SUFFIXES[0])
 
 
+def meta_file(folder: Path) -> Path:
+    """The description (source digest, CPU flags, build) of the module built into ``folder``."""
+    return folder / (MODULE + ".json")
+
+
 @dataclass(frozen=True)
 class Kernel:
-    """The two compiled entry points the engine calls, and where they came from."""
+    """The compiled entry points the engine and the stepper call, and where they came from."""
 
     kind: str  # "aot" or "jit"
     run_one: Any
     run_range: Any
     tracking_step: Any
     origin: str  # the module's path, or "numba JIT"
+    meta: dict = field(default_factory=dict)  # the module's description (``_kernel_aot.json``); empty for the JIT
+    passed_over: tuple[str, ...] = ()  # why no built module is used (empty where one is, or the JIT was asked for)
 
 
 _loaded: dict[str, Kernel] = {}
-_why_not: list[str] = []
 _lock = threading.RLock()  # the engine's threads may ask for the kernel at the same moment
 
 
-def _try_load() -> Kernel | None:
-    """The built module, where one is valid here; else None, with the reasons in ``_why_not``."""
-    _why_not.clear()
+def _try_load() -> tuple[Kernel | None, list[str]]:
+    """The built module, where one is valid here (else None), and why each folder's was passed over."""
+    reasons: list[str] = []
     digest, flags = None, None
     for folder in locations():
-        so, meta = module_file(folder), folder / (MODULE + ".json")
+        so, meta = module_file(folder), meta_file(folder)
         if not so.exists() or not meta.exists():
-            _why_not.append(f"{folder}: not built")
+            reasons.append(f"{folder}: not built")
             continue
         try:
             info = json.loads(meta.read_text())
         except (OSError, ValueError) as err:
-            _why_not.append(f"{meta}: unreadable ({err})")
+            reasons.append(f"{meta}: unreadable ({err})")
             continue
         digest = digest or source_digest()
         if info.get("source_digest") != digest:
-            _why_not.append(f"{so}: built from other sources (the kernel changed since)")
+            reasons.append(f"{so}: built from other sources (the kernel changed since)")
             continue
         flags = flags or set(cpu_flags())
         missing = sorted(set(info.get("cpu_flags", ["?"])) - flags)
         if missing:
-            _why_not.append(f"{so}: built for another CPU (this one lacks {', '.join(missing[:5])})")
+            reasons.append(f"{so}: built for another CPU (this one lacks {', '.join(missing[:5])})")
             continue
         spec = importlib.util.spec_from_file_location(f"formflight.{MODULE}", so)
         try:
             mod = importlib.util.module_from_spec(spec)
             spec.loader.exec_module(mod)  # type: ignore[union-attr]
         except ImportError as err:
-            _why_not.append(f"{so}: does not load ({err})")
+            reasons.append(f"{so}: does not load ({err})")
             continue
-        return Kernel("aot", mod.run_one, mod.run_range, mod.tracking_step, str(so))
-    return None
+        return Kernel("aot", mod.run_one, mod.run_range, mod.tracking_step, str(so), info), reasons
+    return None, reasons
 
 
 def kernel() -> Kernel:
@@ -182,16 +188,17 @@ def kernel() -> Kernel:
 def _choose(choice: str) -> Kernel:
     if choice in _loaded:
         return _loaded[choice]
-    k = None
-    if choice != "jit":
-        k = _loaded.get("aot") or _try_load()
+    k, reasons = _loaded.get("aot"), []
+    if choice != "jit" and k is None:
+        k, reasons = _try_load()
         if k is None and choice == "aot":
             raise ConfigError(ENV_CHOICE, "aot", "a built kernel module; none is usable here: "
-                              + "; ".join(_why_not) + " (build it: formflight warmup)")
-    if k is None:
+                              + "; ".join(reasons) + " (build it: formflight warmup)")
+    if k is None or choice == "jit":
         from . import kernel as jit_kernel
 
-        k = Kernel("jit", jit_kernel.run_one, jit_kernel.run_range, jit_kernel.tracking_step, "numba JIT")
+        k = Kernel("jit", jit_kernel.run_one, jit_kernel.run_range, jit_kernel.tracking_step, "numba JIT",
+                   passed_over=tuple(reasons))
     _loaded[choice] = k
     if k.kind == "aot":
         _loaded["aot"] = k
@@ -199,8 +206,8 @@ def _choose(choice: str) -> Kernel:
 
 
 def why_not() -> list[str]:
-    """Why the last search found no usable module (empty when one was loaded)."""
-    return list(_why_not)
+    """Why the kernel runs use is not a built module (empty where it is, or the JIT was asked for)."""
+    return list(kernel().passed_over)
 
 
 def writable_target() -> Path:
@@ -357,7 +364,7 @@ def _main(argv: list[str]) -> int:
     meta = {"source_digest": digest, "cpu_flags": cpu_flags(), "cpu_name": cc.target_cpu,
             "numba": numba.__version__, "python": platform.python_version(), "compile_s": round(t_compile, 1),
             "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-    meta_path = a.out / (MODULE + ".json")
+    meta_path = meta_file(a.out)
     meta_path.with_suffix(".json.tmp").write_text(json.dumps(meta, indent=1))
     os.replace(meta_path.with_suffix(".json.tmp"), meta_path)
     print(f"kernel module {target}: compiled in {t_compile:.1f} s, verified against the JIT in "

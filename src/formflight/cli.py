@@ -53,12 +53,12 @@ def announce_compilation(echo):
 
     from . import aot
 
-    if aot.kernel().kind == "aot":
+    k = aot.kernel()
+    if k.kind == "aot":
         return contextlib.nullcontext()
     from ._jit import announce_compilation as announce
 
-    why = "; ".join(aot.why_not()) if os.environ.get(aot.ENV_CHOICE, "auto") != "jit" else ""
-    return announce(echo, why)
+    return announce(echo, "; ".join(k.passed_over))
 
 
 def _overrides(dt: float | None, t_final: float | None, sets: tuple[str, ...]) -> dict:
@@ -260,14 +260,14 @@ def info() -> None:
     k = aot.kernel()
     click.echo(f"formflight {__version__}, Python {platform.python_version()}")
     if k.kind == "aot":
-        meta = json.loads((Path(k.origin).parent / (aot.MODULE + ".json")).read_text())
-        click.echo(f"kernel: ahead of time, {k.origin} (built {meta.get('built_utc')} by numba {meta.get('numba')} "
-                   f"for {meta.get('cpu_name')}, compiled in {meta.get('compile_s')} s); numba is not imported")
+        m = k.meta
+        click.echo(f"kernel: ahead of time, {k.origin} (built {m.get('built_utc')} by numba {m.get('numba')} "
+                   f"for {m.get('cpu_name')}, compiled in {m.get('compile_s')} s); numba is not imported")
     else:
         click.echo("kernel: numba's JIT (compiled on first use into numba's cache, then loaded from it)")
-        for why in aot.why_not():
+        for why in k.passed_over:
             click.echo(f"  ahead-of-time kernel not used: {why}")
-        if aot.why_not():
+        if k.passed_over:
             click.echo("  `formflight warmup` builds it")
 
 
