@@ -120,11 +120,6 @@ def _materialize():
     return numba
 
 
-def numba_loaded() -> bool:
-    """Whether numba has been imported and set up for the package in this process."""
-    return _numba is not None
-
-
 class _CompileNotice:
     """Say, once per compilation, that the simulation kernel is being compiled, and how long it took.
 
