@@ -13,6 +13,7 @@ from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
 ROOT = Path(__file__).resolve().parent
+META = "_kernel_aot.json"  # the module's description, beside it (formflight.aot.meta_file)
 
 
 class BuildKernel(build_ext):
@@ -36,18 +37,18 @@ class BuildKernel(build_ext):
 
 
     def copy_extensions_to_source(self):
-        """In place (an editable install): the module's description (_kernel_aot.json) goes with it."""
+        """In place (an editable install): the module's description (META) goes with it."""
         super().copy_extensions_to_source()
         build_py = self.get_finalized_command("build_py")
         for ext in self.extensions:
             inplace_file, regular_file = self._get_inplace_equivalent(build_py, ext)
-            meta = Path(regular_file).with_name("_kernel_aot.json")
+            meta = Path(regular_file).with_name(META)
             if meta.exists():
                 self.copy_file(str(meta), str(Path(inplace_file).with_name(meta.name)), level=self.verbose)
 
     def get_outputs(self):
         out = super().get_outputs()
-        return out + [str(Path(f).with_name("_kernel_aot.json")) for f in out if "_kernel_aot" in Path(f).name]
+        return out + [str(Path(f).with_name(META)) for f in out if "_kernel_aot" in Path(f).name]
 
 
 setup(ext_modules=[Extension("formflight._kernel_aot", sources=[])], cmdclass={"build_ext": BuildKernel})

@@ -37,6 +37,11 @@ TARGETS = {
 }
 
 
+def spread(ts: list[float]) -> dict:
+    """Median and spread (min, max) of timings ``ts`` (s)."""
+    return {"median_s": statistics.median(ts), "min_s": min(ts), "max_s": max(ts), "repeats": len(ts)}
+
+
 def timed(fn, repeats: int) -> dict:
     """Median and spread (min, max) of ``repeats`` timings of ``fn()`` (after the caller's warm-up)."""
     ts = []
@@ -44,7 +49,7 @@ def timed(fn, repeats: int) -> dict:
         t = time.perf_counter()
         fn()
         ts.append(time.perf_counter() - t)
-    return {"median_s": statistics.median(ts), "min_s": min(ts), "max_s": max(ts), "repeats": repeats}
+    return spread(ts)
 
 
 def python_speed_index(repeats: int = 5) -> dict:
@@ -57,7 +62,7 @@ def python_speed_index(repeats: int = 5) -> dict:
         for k in range(10_000_000):
             acc += k
         ts.append(time.perf_counter() - t)
-    return {"median_s": statistics.median(ts), "min_s": min(ts), "max_s": max(ts), "repeats": repeats}
+    return spread(ts)
 
 
 def machine() -> dict:
@@ -128,14 +133,11 @@ def bench_formation(quick: bool) -> dict:
             ff.simulate(s, threads=threads)
             ts[key].append(time.perf_counter() - t)
     vs = s.sim.n_steps * len(s.vehicles)
-    one = ts["one_thread"]
-    t = {"median_s": statistics.median(ts["split"]), "min_s": min(ts["split"]), "max_s": max(ts["split"]),
-         "repeats": len(ts["split"])}
+    t, one = spread(ts["split"]), spread(ts["one_thread"])
     return {"what": "paper-formation, 3 vehicles, 50 s, dt = 1e-3, RK4, full recording; the leader and the two "
                     "followers on their own threads (followers a chunk behind, reading the leader from a tape)",
             **t, "vehicle_steps": vs, "vehicle_steps_per_s": vs / t["median_s"],
-            "one_thread": {"median_s": statistics.median(one), "min_s": min(one), "max_s": max(one),
-                           "vehicle_steps_per_s": vs / statistics.median(one)}}
+            "one_thread": {**one, "vehicle_steps_per_s": vs / one["median_s"]}}
 
 
 def bench_batch(quick: bool) -> dict:
