@@ -143,6 +143,7 @@ def bench_formation(quick: bool) -> dict:
 def bench_batch(quick: bool) -> dict:
     sizes = (1, 10, 100) if quick else (1, 10, 100, 1000)
     ff.simulate_batch(monte_carlo(2))  # warm-up of the threaded driver
+    ff.simulate_batch(monte_carlo(16))  # and of the lanes
     rows = []
     for n in sizes:
         runs = monte_carlo(n)
@@ -155,12 +156,31 @@ def bench_batch(quick: bool) -> dict:
         t = timed(go, 3 if n < 1000 or not quick else 1)
         vs = n * runs[0].sim.n_steps
         conv = [max(r.summary["uav"]["convergence_time"].values()) for r in res.runs]
-        rows.append({"runs": n, **t, "vehicle_steps": vs, "vehicle_steps_per_s": vs / t["median_s"],
+        rows.append({"runs": n, **t, "vehicle_steps": vs, "vehicle_steps_per_s": vs / t["median_s"], "kernel": res.kernel,
                      "diverged": int(sum(not r.ok for r in res.runs)),
                      "convergence_time_median_s": float(np.nanmedian(conv)),
                      "steady_max_median_m": float(np.median([r.summary["uav"]["steady_max"] for r in res.runs]))})
+    # the largest batch on the scalar kernel too, alternated with the lanes, and how far the two part
+    n = sizes[-1]
+    runs = monte_carlo(n)
+    ts = {"lanes": [], "scalar": []}
+    out = {}
+    for _ in range(1 if quick else 2):
+        for key in ("lanes", "scalar"):
+            t0 = time.perf_counter()
+            out[key] = ff.simulate_batch(runs, lanes=key == "lanes")
+            ts[key].append(time.perf_counter() - t0)
+    vs = n * runs[0].sim.n_steps
+    pairs = list(zip(out["lanes"].runs, out["scalar"].runs))
+    pos = max(float(np.max(np.abs(a.state[-1, 0, :3] - b.state[-1, 0, :3]))) for a, b in pairs)
+    ss = max(abs(a.summary["uav"]["steady_max"] / b.summary["uav"]["steady_max"] - 1.0) for a, b in pairs)
+    lanes, scalar = spread(ts["lanes"]), spread(ts["scalar"])
+    compare = {"runs": n, "lanes": {**lanes, "vehicle_steps_per_s": vs / lanes["median_s"]},
+               "scalar": {**scalar, "vehicle_steps_per_s": vs / scalar["median_s"]},
+               "ratio": scalar["median_s"] / lanes["median_s"], "max_end_position_difference_m": pos,
+               "max_steady_max_relative_difference": ss}
     return {"what": "paper-circle NSTSTSM, 20 s, dt = 1e-3, RK4, randomised x0 / disturbance / mass (seed 2026), "
-                    "recording reduced to end points + online summary", "rows": rows}
+                    "recording reduced to end points + online summary", "rows": rows, "lanes_vs_scalar": compare}
 
 
 def bench_reference(quick: bool) -> dict:
@@ -410,12 +430,20 @@ def write(results: dict, out: Path) -> None:
                 f"({f['one_thread']['median_s'] / f['median_s']:.2f}x the time); both bit-identical."
                 if "one_thread" in f else "") + "\n")
     b = results["batch"]
-    L.append(f"## 2. Batches\n\n{b['what']}.\n\n| runs | time (s) | vehicle-steps/s | diverged | median conv. (s) | "
-             "median steady max (m) |\n|---|---|---|---|---|---|")
+    L.append(f"## 2. Batches\n\n{b['what']}. Kernel: `lanes` advances 16 runs per group in SIMD lanes "
+             "(`formflight.lanes`, from 16 runs on), `scalar` one run at a time.\n\n| runs | kernel | time (s) | "
+             "vehicle-steps/s | diverged | median conv. (s) | median steady max (m) |\n|---|---|---|---|---|---|---|")
     for r in b["rows"]:
-        L.append(f"| {r['runs']} | {r['median_s']:.3f} [{r['min_s']:.3f}-{r['max_s']:.3f}] | "
+        L.append(f"| {r['runs']} | {r.get('kernel', 'scalar')} | {r['median_s']:.3f} [{r['min_s']:.3f}-{r['max_s']:.3f}] | "
                  f"{r['vehicle_steps_per_s']:,.0f} | {r['diverged']} | {r['convergence_time_median_s']:.3f} | "
                  f"{r['steady_max_median_m']:.2e} |")
+    c = b.get("lanes_vs_scalar")
+    if c:
+        L.append(f"\nThe {c['runs']}-run batch on both kernels, alternated: lanes {c['lanes']['median_s']:.2f} s "
+                 f"({c['lanes']['vehicle_steps_per_s']:,.0f} vehicle-steps/s), scalar {c['scalar']['median_s']:.2f} s "
+                 f"({c['scalar']['vehicle_steps_per_s']:,.0f}): **{c['ratio']:.2f}x**. The two part by at most "
+                 f"{c['max_end_position_difference_m']:.1e} m in the end positions and "
+                 f"{c['max_steady_max_relative_difference']:.1e} (relative) in the steady-state error of any run.")
     r = results["reference"]
     L.append(f"\n## 3. Against the straightforward implementation\n\n{r['what']}. formflight "
              f"{r['formflight_median_s'] * 1e3:.2f} ms, reference {r['reference_s']:.2f} s for {r['steps']} steps: "

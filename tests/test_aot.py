@@ -29,7 +29,8 @@ needs_module = pytest.mark.skipif(_built() is None, reason="no valid ahead-of-ti
 
 def _runs(kind: str, monkeypatch) -> list[ff.SimResult]:
     """Experiment 1 and 2 (2 s), a formation with a user disturbance, Levant filter and actuator lag
-    (split over threads, and on one), a batch of three different circle runs with one diverging."""
+    (split over threads, and on one), a batch of three different circle runs with one diverging,
+    and a batch of 17 on the lanes, one diverging."""
     monkeypatch.setenv(aot.ENV_CHOICE, kind)
     assert aot.kernel().kind == kind
     base = circle_scenario(t_final=2.0)
@@ -37,8 +38,12 @@ def _runs(kind: str, monkeypatch) -> list[ff.SimResult]:
     batch = [base, base.replace(vehicles=(v.replace(position=(0.2, -0.1, 0.3), params=ff.PAPER.replace(mass=2.3)),)),
              base.replace(vehicles=(v.replace(disturbance=ff.constant(1e7)),))]  # diverges: past the 1e6 bound
     exotic = split_variant("levant-lag-user-function")
+    lanes = [base.replace(vehicles=(v.replace(position=(0.01 * k, 0.0, 0.0), disturbance=ff.constant(0.1 * k)),))
+             for k in range(17)]  # the batched kernel (formflight.lanes): a full group and a padded one
+    lanes[9] = batch[2]
     return ([ff.simulate(base), ff.simulate(formation_scenario(t_final=2.0)), ff.simulate(exotic, threads=3),
-             ff.simulate(exotic, threads=1)] + list(ff.simulate_batch(batch, threads=2, chunk_steps=700).runs))
+             ff.simulate(exotic, threads=1)] + list(ff.simulate_batch(batch, threads=2, chunk_steps=700).runs)
+            + list(ff.simulate_batch(lanes, threads=2, chunk_steps=700, lanes=True).runs))
 
 
 @needs_module
@@ -46,7 +51,7 @@ def test_ahead_of_time_kernel_equals_the_jit_bit_for_bit(monkeypatch):
     """Every recording, status, message and online summary of the ahead-of-time kernel is the JIT's,
     exactly (no tolerance: one compiler, one set of options, one CPU)."""
     a, j = _runs("aot", monkeypatch), _runs("jit", monkeypatch)
-    assert not a[-1].ok  # the diverging run is in there
+    assert not a[6].ok and not a[7 + 9].ok  # the diverging runs are in there
     for ra, rj in zip(a, j):
         assert ra.message == rj.message
         assert np.array_equal(ra.state, rj.state, equal_nan=True) and np.array_equal(ra.aux, rj.aux, equal_nan=True)
@@ -74,6 +79,10 @@ def test_declared_signature_is_the_one_the_jit_infers(monkeypatch):
     assert aot._signature(aot.RUN_ONE_ARGS).args in kernel.run_one.signatures
     assert aot._signature(aot.run_range_args()).args in kernel.run_range.signatures
     assert aot._signature(aot.TRACKING_STEP_ARGS).args in kernel.tracking_step.signatures
+    from formflight import lanes
+
+    ff.simulate_batch([circle_scenario(t_final=0.01)] * 2, threads=2, lanes=True)
+    assert aot._signature(aot.run_range_lanes_args()).args in lanes.run_range_lanes.signatures
 
 
 def _fake_build(folder, **meta) -> None:

@@ -1,18 +1,19 @@
 """The simulation kernel compiled ahead of time: an extension module that needs no numba to run.
 
 numba compiles the kernel (:func:`formflight.kernel.run_one`, :func:`formflight.kernel.run_range`,
-and the step-by-step controller's :func:`formflight.kernel.tracking_step`) just in time, 15-30 s
-on a 2-core machine, and even a warm start from its cache costs about 1.3 s (importing numba,
-then setting up its typing and lowering registries, which imports ``scipy.linalg``). Here
-numba's ahead-of-time compiler (``numba.pycc``) builds the same three functions once into
+the step-by-step controller's :func:`formflight.kernel.tracking_step` and the batched
+:func:`formflight.lanes.run_range_lanes`) just in time, 60-90 s on a 2-core machine, and even
+a warm start from its cache costs about 1.3 s (importing numba, then setting up its typing
+and lowering registries, which imports ``scipy.linalg``). Here
+numba's ahead-of-time compiler (``numba.pycc``) builds the same four functions once into
 ``_kernel_aot.<ext>``, a plain extension module that depends on libm only; the engine (and
 the stepper) then call it, and the engine never imports numba.
 
 Faithfulness. The exported entry points are thin wrappers that call the jitted functions
 themselves, so every function of the kernel is compiled with the project's options
 (:data:`formflight._jit.OPTIONS`: ``error_model="numpy"``, ``fastmath={"contract"}``) by the
-same LLVM, for this machine's CPU. The build then runs a short formation run and a batch
-with both kernels and keeps the module only if their recordings are equal to the last bit
+same LLVM, for this machine's CPU. The build then runs a short formation run, a batch and a
+batch on the lanes with both kernels and keeps the module only if their recordings are equal to the last bit
 (``tests/test_aot.py`` checks the same for the shipped scenarios).
 
 Validity. Beside the module, ``_kernel_aot.json`` records a SHA-256 of the source files compiled
@@ -48,8 +49,8 @@ MODULE = "_kernel_aot"
 PACKAGE_DIR = Path(__file__).resolve().parent
 #: Every module whose code numba compiles into the kernel, and the compile options: a change to
 #: any of them makes a built module stale.
-SOURCES = ("_jit.py", "controllers.py", "disturbances.py", "dynamics.py", "formation.py", "kernel.py", "layout.py",
-           "mathfn.py", "observers.py", "trajectories.py")
+SOURCES = ("_jit.py", "controllers.py", "disturbances.py", "dynamics.py", "formation.py", "kernel.py", "lanes.py",
+           "layout.py", "mathfn.py", "observers.py", "trajectories.py", "vecmath.py")
 #: The kernel's argument types, as numba spells them: ``(dtype, ndim)`` for a C-contiguous
 #: array, a bare dtype for a scalar. ``tests/test_aot.py`` checks them against the signature
 #: the JIT infers from the engine's calls.
@@ -73,6 +74,12 @@ def run_range_args() -> tuple:
     """:data:`RUN_ONE_ARGS` as :func:`formflight.kernel.run_range` takes them."""
     batched = tuple((a[0], a[1] + 1) if k in PER_RUN else a for k, a in enumerate(RUN_ONE_ARGS))
     return ("i8", "i8") + batched
+
+
+def run_range_lanes_args() -> tuple:
+    """The arguments of :func:`formflight.lanes.run_range_lanes`: run_range's without the scratch
+    (the lanes allocate their own)."""
+    return run_range_args()[:2 + 23]
 
 
 def source_digest(folder: Path = PACKAGE_DIR) -> str:
@@ -129,6 +136,7 @@ class Kernel:
     run_one: Any
     run_range: Any
     tracking_step: Any
+    run_range_lanes: Any  # a batch's single-vehicle runs, W at a time (formflight.lanes)
     origin: str  # the module's path, or "numba JIT"
     meta: dict = field(default_factory=dict)  # the module's description (``_kernel_aot.json``); empty for the JIT
     passed_over: tuple[str, ...] = ()  # why no built module is used (empty where one is, or the JIT was asked for)
@@ -168,7 +176,7 @@ def _try_load() -> tuple[Kernel | None, list[str]]:
         except ImportError as err:
             reasons.append(f"{so}: does not load ({err})")
             continue
-        return Kernel("aot", mod.run_one, mod.run_range, mod.tracking_step, str(so), info), reasons
+        return Kernel("aot", mod.run_one, mod.run_range, mod.tracking_step, mod.run_range_lanes, str(so), info), reasons
     return None, reasons
 
 
@@ -196,9 +204,10 @@ def _choose(choice: str) -> Kernel:
                               + "; ".join(reasons) + " (build it: formflight warmup)")
     if k is None or choice == "jit":
         from . import kernel as jit_kernel
+        from . import lanes
 
-        k = Kernel("jit", jit_kernel.run_one, jit_kernel.run_range, jit_kernel.tracking_step, "numba JIT",
-                   passed_over=tuple(reasons))
+        k = Kernel("jit", jit_kernel.run_one, jit_kernel.run_range, jit_kernel.tracking_step, lanes.run_range_lanes,
+                   "numba JIT", passed_over=tuple(reasons))
     _loaded[choice] = k
     if k.kind == "aot":
         _loaded["aot"] = k
@@ -270,13 +279,18 @@ def _verify(path: Path) -> None:
     s = load("paper-formation", {"sim.t_final": 0.5}).scenario
     c = load("paper-circle", {"sim.t_final": 0.5}).scenario
     results = {}
-    for kind, k in (("aot", Kernel("aot", mod.run_one, mod.run_range, mod.tracking_step, str(path))),
+    from . import lanes
+
+    batch = [c.replace(seed=k) for k in range(20)]
+    for kind, k in (("aot", Kernel("aot", mod.run_one, mod.run_range, mod.tracking_step, mod.run_range_lanes,
+                                   str(path))),
                     ("jit", Kernel("jit", jit_kernel.run_one, jit_kernel.run_range, jit_kernel.tracking_step,
-                                   "numba JIT"))):
+                                   lanes.run_range_lanes, "numba JIT"))):
         _loaded["auto"] = k
         os.environ[ENV_CHOICE] = "auto"
         runs = [engine.simulate(s, threads=1), engine.simulate(s, threads=3)]
         runs += list(engine.simulate_batch([c, c.replace(seed=1)], threads=2).runs)
+        runs += list(engine.simulate_batch(batch, threads=2, lanes=True).runs)
         results[kind] = runs
         results[kind + " stepper"] = _stepper_outputs()
     _loaded.clear()
@@ -350,6 +364,10 @@ def _main(argv: list[str]) -> int:
     cc.export("run_range", _signature(run_range_args()))(_entry("run_range", K.run_range, len(run_range_args())))
     cc.export("tracking_step", _signature(TRACKING_STEP_ARGS))(_entry("tracking_step", K.tracking_step,
                                                                      len(TRACKING_STEP_ARGS)))
+    from . import lanes
+
+    cc.export("run_range_lanes", _signature(run_range_lanes_args()))(
+        _entry("run_range_lanes", lanes.run_range_lanes, len(run_range_lanes_args())))
     cc.compile()
     built = work / cc.output_file
     t_compile = time.perf_counter() - t0

@@ -244,6 +244,8 @@ def warmup(also_jit: bool, rebuild: bool) -> None:
         # (no announce_compilation here: compiling is what warmup is for, and it reports its time)
         engine.simulate(sf.scenario, threads=1)  # run_one
         engine.simulate_batch([sf.scenario, sf.scenario], threads=2)  # run_range
+        circle = scenario_file.load("paper-circle", {"sim.t_final": 0.01}).scenario
+        engine.simulate_batch([circle, circle], threads=2, lanes=True)  # run_range_lanes (formflight.lanes)
         aot._stepper_outputs(2)  # tracking_step: the step-by-step controller (its first call, then one with h > 0)
         click.echo(f"just-in-time kernel ready in numba's cache in {time.perf_counter() - t1:.1f} s")
     click.echo(f"runs use the {'ahead-of-time' if k.kind == 'aot' else 'just-in-time'} kernel")

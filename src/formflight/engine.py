@@ -177,7 +177,8 @@ class _FirstTouch:
 
 
 def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float], None] | None = None,
-                   chunk_steps: int | None = None, threads: int | None = None) -> BatchResult:
+                   chunk_steps: int | None = None, threads: int | None = None,
+                   lanes: bool | None = None) -> BatchResult:
     """Run scenarios of one shape together and return one :class:`SimResult` per scenario.
 
     Parameters
@@ -194,6 +195,12 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
         level (see :func:`formation_levels`): the leaders first, then their followers on
         up to ``threads`` threads, with the same result to the last bit. 1 runs everything
         on the calling thread, as the whole loop.
+    lanes : bool, optional
+        Advance a batch's runs :data:`formflight.layout.LANES` at a time in SIMD lanes
+        (:mod:`formflight.lanes`; the same closed loop to round-off, see there). Default: where
+        the batch qualifies (:func:`lanes_unfit`: one NSTSTSM vehicle per run, no
+        bands, the linear command filter) and has at least ``LANES`` runs. ``False``: the scalar
+        kernel; ``True``: the lanes, or a ConfigError saying why the batch does not qualify.
     """
     packed = pack(scenarios)
     s0 = scenarios[0]
@@ -212,8 +219,9 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     done = None
     if split:
         done = _run_split(packed, sim, rec_state, rec_aux, levels, n_threads, chunk_steps, progress)
+    use_lanes = not split and _use_lanes(packed, lanes)
     if done is None:  # a batch, one thread, no level to share out, or a split run that diverged
-        done = _run_whole(packed, sim, rec_state, rec_aux, chunk_steps, progress, threads)
+        done = _run_whole(packed, sim, rec_state, rec_aux, chunk_steps, progress, threads, use_lanes)
     status, summ = done
     time = np.arange(nrec) * sim.dt * sim.record_every
     runs = []
@@ -233,7 +241,7 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
                               status="ok" if code == L.S_OK else STATUS_TEXT[code], message=message,
                               arm_lengths=packed.pp[b, :, L.P_L].copy(), diverged_at=t_div,
                               summary=_summary(s, summ[b], t_div)))
-    return BatchResult(runs)
+    return BatchResult(runs, kernel="lanes" if use_lanes else "scalar")
 
 
 def formation_levels(ci: np.ndarray) -> list[list[int]]:
@@ -256,6 +264,43 @@ def formation_levels(ci: np.ndarray) -> list[list[int]]:
             d += 1
             depth[v] = d
     return [[i for i in range(len(leader)) if depth[i] == d] for d in range(max(depth) + 1)]
+
+
+def lanes_unfit(packed: Packed) -> str:
+    """Why a batch cannot run on the lanes of :mod:`formflight.lanes` ('' when it can).
+
+    The lanes hold one vehicle without a leader per run, the NSTSTSM law without boundary
+    bands, the linear command filter, and ``p1 <= 15`` (the pow-free sign test of z'); every
+    other batch runs on the scalar kernel.
+    """
+    ci, g = packed.ci, packed.g
+    if ci.shape[0] != 1:
+        return f"{ci.shape[0]} vehicles per run (the lanes hold one)"
+    if ci[0, L.I_KIND] != L.K_NSTSTSM:
+        return f"the {ControllerKind(_KIND_NAMES[int(ci[0, L.I_KIND])]).value} law (the lanes hold NSTSTSM)"
+    if ci[0, L.I_FILT] != L.F_LINEAR:
+        return "the Levant command filter (the lanes hold the linear one)"
+    if np.any(g[:, :, L.G_BE:L.G_BE + 6] != 0.0) or np.any(g[:, :, L.G_BS:L.G_BS + 6] != 0.0):
+        return "boundary bands (the lanes hold the law as written)"
+    p, q = g[:, 0, L.G_P], g[:, 0, L.G_Q]
+    if not np.all((q > 0.0) & (q < p) & (p <= 15.0)):
+        return "p1 > 15 (the lanes hold p1 <= 15)"
+    return ""
+
+
+_KIND_NAMES = {L.K_NSTSTSM: "nststsm", L.K_STSM: "stsm", L.K_FNTSM: "fntsm", L.K_TSM: "tsm"}
+
+
+def _use_lanes(packed: Packed, lanes: bool | None) -> bool:
+    """Whether a batch runs on the lanes (see :func:`simulate_batch`)."""
+    if lanes is False:
+        return False
+    why = lanes_unfit(packed)
+    if lanes is None:
+        return not why and packed.x0.shape[0] >= L.LANES
+    if why:
+        raise ConfigError("lanes", True, f"a batch the lanes can hold; this one has {why}")
+    return True
 
 
 def _thread_count(threads: int | None) -> int:
@@ -311,8 +356,9 @@ def _advance_run(b: int, packed: Packed, sim, k0: int, k1: int, x, held, rec_sta
             sim.summary_band, sim.steady_start, *work, active, role, tslot, tape)
 
 
-def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, threads):
-    """Every run with all its vehicles in one kernel call per chunk: runs over threads for a batch."""
+def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, threads, use_lanes=False):
+    """Every run with all its vehicles in one kernel call per chunk: runs over threads for a batch
+    (``use_lanes``: each thread's runs several at a time, :mod:`formflight.lanes`)."""
     import functools
 
     n = sim.n_steps
@@ -322,7 +368,7 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
     work = _scratch(nb, nv, nrec)
     active = _active_states(packed.ci)
     role, tslot, tape = _no_tape(nv)
-    calling_thread = nb == 1 or threads == 1  # no thread pool to compile or start
+    calling_thread = (nb == 1 or threads == 1) and not use_lanes  # no thread pool to compile or start
     touch = None
     k_touch = n // 4  # the first chunk ends here when a second thread touches the later records
     if (calling_thread and (os.cpu_count() or 1) > 1 and k_touch > 0
@@ -330,8 +376,18 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
         touch = _FirstTouch((rec_state, rec_aux), -(-k_touch // sim.record_every))
     n_threads = 1 if calling_thread else min(nb, _thread_count(threads))
     cuts = [nb * j // n_threads for j in range(n_threads + 1)]  # each thread one contiguous range of runs
+    if use_lanes:  # whole groups of lanes to each thread
+        groups = -(-nb // L.LANES)
+        n_threads = min(n_threads, groups)
+        cuts = [min(nb, L.LANES * (groups * j // n_threads)) for j in range(n_threads + 1)]
 
     def advance_range(b0: int, b1: int, k0: int, k1: int) -> None:
+        if use_lanes:
+            aot.kernel().run_range_lanes(b0, b1, x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref,
+                                         packed.dist, packed.dsamp, sim.dt, k0, k1, n, sim.control_every,
+                                         sim.record_every, _method_code(sim), sim.divergence_bound, rec_state,
+                                         rec_aux, status, summ, sim.summary_band, sim.steady_start)
+            return
         aot.kernel().run_range(b0, b1, x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref,
                                packed.dist, packed.dsamp, sim.dt, k0, k1, n, sim.control_every,
                                sim.record_every, _method_code(sim), sim.divergence_bound, rec_state, rec_aux,

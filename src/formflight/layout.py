@@ -158,3 +158,6 @@ NT = 6
 # scratch of one kernel call (see formflight.engine: the arrays come from the caller)
 NWK = 48  # floats of the work vector (wk[42:46]: the applied inputs)
 STAGE_RECORDS = 128  # records staged per block before they are written to the column-major recordings
+
+# the batched kernel (formflight.lanes)
+LANES = 16  # runs advanced together (a multiple of the vector width)

@@ -285,9 +285,15 @@ class atomic_path:
 
 @dataclass
 class BatchResult:
-    """Many runs of the same shape advanced together; ``runs[k]`` is a :class:`SimResult`."""
+    """Many runs of the same shape advanced together; ``runs[k]`` is a :class:`SimResult`.
+
+    ``kernel`` says which compiled loop advanced them: ``"scalar"`` (:func:`formflight.kernel.run_one`,
+    one run at a time) or ``"lanes"`` (:mod:`formflight.lanes`, several runs per SIMD instruction;
+    the same equations and integrator, equal to the scalar kernel to round-off).
+    """
 
     runs: list[SimResult]
+    kernel: str = "scalar"
 
     def __len__(self) -> int:
         return len(self.runs)
