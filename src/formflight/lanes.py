@@ -184,6 +184,20 @@ def lane_axis(nl, t, ax, wave, tc, k, stride):
 
 
 @jit_inline
+def lane_drift(Z, xs, P, l):
+    """The drift f(x) of (5) (:func:`formflight.dynamics.drift`) of lane l, state rows ``xs``, parameter
+    rows ``P``: ``-kd/m x2`` on the position rows, the gyroscopic and damping terms on the attitude rows."""
+    kdm = Z[(P + L.P_KDM) * W + l]
+    x9 = Z[(xs + 9) * W + l]
+    x10 = Z[(xs + 10) * W + l]
+    x11 = Z[(xs + 11) * W + l]
+    return (-kdm * Z[(xs + 6) * W + l], -kdm * Z[(xs + 7) * W + l], -kdm * Z[(xs + 8) * W + l],
+            x10 * x11 * Z[(P + L.P_CX) * W + l] - Z[(P + L.P_KTX) * W + l] * x9,
+            x9 * x11 * Z[(P + L.P_CY) * W + l] - Z[(P + L.P_KTY) * W + l] * x10,
+            x9 * x10 * Z[(P + L.P_CZ) * W + l] - Z[(P + L.P_KTZ) * W + l] * x11)
+
+
+@jit_inline
 def lane_time(Z, nl, TC, hc):
     """Entry ``hc`` of the time-cache block ``TC`` into the rows ``Z_C``: the lane functions then read
     constant rows only."""
@@ -230,20 +244,8 @@ def lane_derivative(Z, nl, obs):
     for pr in range(2):  # the plant with the true parameters, then the observer's model
         P = Z_PP if pr == 0 else Z_MP
         for l in range(nl):
-            kdm = Z[(P + L.P_KDM) * W + l]
             a = Z[(t + T_UA) * W + l] * Z[(P + L.P_INVM) * W + l]
-            x6 = Z[(xs + 6) * W + l]
-            x7 = Z[(xs + 7) * W + l]
-            x8 = Z[(xs + 8) * W + l]
-            x9 = Z[(xs + 9) * W + l]
-            x10 = Z[(xs + 10) * W + l]
-            x11 = Z[(xs + 11) * W + l]
-            f0 = -kdm * x6
-            f1 = -kdm * x7
-            f2 = -kdm * x8
-            f3 = x10 * x11 * Z[(P + L.P_CX) * W + l] - Z[(P + L.P_KTX) * W + l] * x9
-            f4 = x9 * x11 * Z[(P + L.P_CY) * W + l] - Z[(P + L.P_KTY) * W + l] * x10
-            f5 = x9 * x10 * Z[(P + L.P_CZ) * W + l] - Z[(P + L.P_KTZ) * W + l] * x11
+            f0, f1, f2, f3, f4, f5 = lane_drift(Z, xs, P, l)
             b0 = Z[(t + T_R) * W + l] * a
             b1 = Z[(t + T_R + 1) * W + l] * a
             b2 = Z[(t + T_R + 2) * W + l] * a - Z[(P + L.P_G) * W + l]
@@ -395,19 +397,13 @@ def lane_update(Z, nl, obs):
     hrow = Z_H
     t = Z_T
     for l in range(nl):  # model drift f and input gains b (the update's, from the model parameters)
-        kdm = Z[(Z_MP + L.P_KDM) * W + l]
-        x6 = Z[(Z_S + 6) * W + l]
-        x7 = Z[(Z_S + 7) * W + l]
-        x8 = Z[(Z_S + 8) * W + l]
-        x9 = Z[(Z_S + 9) * W + l]
-        x10 = Z[(Z_S + 10) * W + l]
-        x11 = Z[(Z_S + 11) * W + l]
-        Z[(t + T_F) * W + l] = -kdm * x6
-        Z[(t + T_F + 1) * W + l] = -kdm * x7
-        Z[(t + T_F + 2) * W + l] = -kdm * x8
-        Z[(t + T_F + 3) * W + l] = x10 * x11 * Z[(Z_MP + L.P_CX) * W + l] - Z[(Z_MP + L.P_KTX) * W + l] * x9
-        Z[(t + T_F + 4) * W + l] = x9 * x11 * Z[(Z_MP + L.P_CY) * W + l] - Z[(Z_MP + L.P_KTY) * W + l] * x10
-        Z[(t + T_F + 5) * W + l] = x9 * x10 * Z[(Z_MP + L.P_CZ) * W + l] - Z[(Z_MP + L.P_KTZ) * W + l] * x11
+        f0, f1, f2, f3, f4, f5 = lane_drift(Z, Z_S, Z_MP, l)
+        Z[(t + T_F) * W + l] = f0
+        Z[(t + T_F + 1) * W + l] = f1
+        Z[(t + T_F + 2) * W + l] = f2
+        Z[(t + T_F + 3) * W + l] = f3
+        Z[(t + T_F + 4) * W + l] = f4
+        Z[(t + T_F + 5) * W + l] = f5
         Z[(t + T_B) * W + l] = 1.0
         Z[(t + T_B + 1) * W + l] = 1.0
         Z[(t + T_B + 2) * W + l] = 1.0

@@ -88,6 +88,22 @@ C1, C2, C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872
 C4, C5, C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
 
 
+#: Taylor coefficients of exp, highest first: 1/13!, ..., 1/2, 1, 1.
+EXP_TAYLOR = tuple(1.0 / math.factorial(k) for k in range(13, -1, -1))
+#: ln m = 2 s + s^3 Q(s^2), Q's coefficients highest first: 2/21, 2/19, ..., 2/3 (atanh series).
+LOG_ATANH = tuple(2.0 / k for k in range(21, 2, -2))
+
+
+@jit_inline
+def horner(x, coeffs):
+    """``c0 x^n + ... + cn`` by Horner's rule with one FMA per coefficient (``coeffs`` highest first,
+    a constant tuple: the loop unrolls)."""
+    p = coeffs[0]
+    for k in range(1, len(coeffs)):
+        p = fma(p, x, coeffs[k])
+    return p
+
+
 @jit_inline
 def exp_reduced(r):
     """``(p, n)`` with ``exp(r) = p 2^n``: ``n = round(r / ln 2)``, ``p = exp(h)``,
@@ -95,20 +111,7 @@ def exp_reduced(r):
     n = math.floor(r * INV_LN2 + 0.5)
     h = fma(-n, LN2_HI, r)
     h = fma(-n, LN2_LO, h)
-    p = 1.0 / 6227020800.0
-    p = fma(p, h, 1.0 / 479001600.0)
-    p = fma(p, h, 1.0 / 39916800.0)
-    p = fma(p, h, 1.0 / 3628800.0)
-    p = fma(p, h, 1.0 / 362880.0)
-    p = fma(p, h, 1.0 / 40320.0)
-    p = fma(p, h, 1.0 / 5040.0)
-    p = fma(p, h, 1.0 / 720.0)
-    p = fma(p, h, 1.0 / 120.0)
-    p = fma(p, h, 1.0 / 24.0)
-    p = fma(p, h, 1.0 / 6.0)
-    p = fma(p, h, 0.5)
-    p = fma(p, h, 1.0)
-    p = fma(p, h, 1.0)
+    p = horner(h, EXP_TAYLOR)
     return p, n
 
 
@@ -131,16 +134,7 @@ def power(x, a):
     kf = float(k + 1 if high else k)
     s = (m - 1.0) / (m + 1.0)
     s2 = s * s
-    q = 2.0 / 21.0
-    q = fma(q, s2, 2.0 / 19.0)
-    q = fma(q, s2, 2.0 / 17.0)
-    q = fma(q, s2, 2.0 / 15.0)
-    q = fma(q, s2, 2.0 / 13.0)
-    q = fma(q, s2, 2.0 / 11.0)
-    q = fma(q, s2, 2.0 / 9.0)
-    q = fma(q, s2, 2.0 / 7.0)
-    q = fma(q, s2, 2.0 / 5.0)
-    q = fma(q, s2, 2.0 / 3.0)
+    q = horner(s2, LOG_ATANH)
     ln_m = fma(s * s2, q, 2.0 * s)
     ka = kf * a
     ka_err = fma(kf, a, -ka)
