@@ -13,8 +13,8 @@ Faithfulness. The exported entry points are thin wrappers that call the jitted f
 themselves, so every function of the kernel is compiled with the project's options
 (:data:`formflight._jit.OPTIONS`: ``error_model="numpy"``, ``fastmath={"contract"}``) by the
 same LLVM, for this machine's CPU. The build then runs a short formation run, a batch and a
-batch on the lanes with both kernels and keeps the module only if their recordings are equal to the last bit
-(``tests/test_aot.py`` checks the same for the shipped scenarios).
+batch on the lanes with both kernels and keeps the module only if their recordings are equal
+to the last bit (``tests/test_aot.py`` checks the same for the shipped scenarios).
 
 Validity. Beside the module, ``_kernel_aot.json`` records a SHA-256 of the source files compiled
 into it (:data:`SOURCES`) and the CPU flags of the machine that built it. The module is used
@@ -176,8 +176,22 @@ def _try_load() -> tuple[Kernel | None, list[str]]:
         except ImportError as err:
             reasons.append(f"{so}: does not load ({err})")
             continue
-        return Kernel("aot", mod.run_one, mod.run_range, mod.tracking_step, mod.run_range_lanes, str(so), info), reasons
+        return _module_kernel(mod, str(so), info), reasons
     return None, reasons
+
+
+def _module_kernel(mod, origin: str, meta: dict | None = None) -> Kernel:
+    """The entry points of a loaded ahead-of-time module."""
+    return Kernel("aot", mod.run_one, mod.run_range, mod.tracking_step, mod.run_range_lanes, origin, meta or {})
+
+
+def _jit_kernel(passed_over: tuple[str, ...] = ()) -> Kernel:
+    """numba's JIT entry points (importing numba, and the kernel's modules)."""
+    from . import kernel as jit_kernel
+    from . import lanes
+
+    return Kernel("jit", jit_kernel.run_one, jit_kernel.run_range, jit_kernel.tracking_step, lanes.run_range_lanes,
+                  "numba JIT", passed_over=passed_over)
 
 
 def kernel() -> Kernel:
@@ -203,11 +217,7 @@ def _choose(choice: str) -> Kernel:
             raise ConfigError(ENV_CHOICE, "aot", "a built kernel module; none is usable here: "
                               + "; ".join(reasons) + " (build it: formflight warmup)")
     if k is None or choice == "jit":
-        from . import kernel as jit_kernel
-        from . import lanes
-
-        k = Kernel("jit", jit_kernel.run_one, jit_kernel.run_range, jit_kernel.tracking_step, lanes.run_range_lanes,
-                   "numba JIT", passed_over=tuple(reasons))
+        k = _jit_kernel(tuple(reasons))
     _loaded[choice] = k
     if k.kind == "aot":
         _loaded["aot"] = k
@@ -274,18 +284,11 @@ def _verify(path: Path) -> None:
     spec = importlib.util.spec_from_file_location(f"formflight.{MODULE}", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)  # type: ignore[union-attr]
-    from . import kernel as jit_kernel
-
     s = load("paper-formation", {"sim.t_final": 0.5}).scenario
     c = load("paper-circle", {"sim.t_final": 0.5}).scenario
     results = {}
-    from . import lanes
-
     batch = [c.replace(seed=k) for k in range(20)]
-    for kind, k in (("aot", Kernel("aot", mod.run_one, mod.run_range, mod.tracking_step, mod.run_range_lanes,
-                                   str(path))),
-                    ("jit", Kernel("jit", jit_kernel.run_one, jit_kernel.run_range, jit_kernel.tracking_step,
-                                   lanes.run_range_lanes, "numba JIT"))):
+    for kind, k in (("aot", _module_kernel(mod, str(path))), ("jit", _jit_kernel())):
         _loaded["auto"] = k
         os.environ[ENV_CHOICE] = "auto"
         runs = [engine.simulate(s, threads=1), engine.simulate(s, threads=3)]

@@ -277,7 +277,8 @@ def lanes_unfit(packed: Packed) -> str:
     if ci.shape[0] != 1:
         return f"{ci.shape[0]} vehicles per run (the lanes hold one)"
     if ci[0, L.I_KIND] != L.K_NSTSTSM:
-        return f"the {ControllerKind(_KIND_NAMES[int(ci[0, L.I_KIND])]).value} law (the lanes hold NSTSTSM)"
+        kind = next(k.value for k in ControllerKind if k.code == ci[0, L.I_KIND])
+        return f"the {kind} law (the lanes hold NSTSTSM)"
     if ci[0, L.I_FILT] != L.F_LINEAR:
         return "the Levant command filter (the lanes hold the linear one)"
     if np.any(g[:, :, L.G_BE:L.G_BE + 6] != 0.0) or np.any(g[:, :, L.G_BS:L.G_BS + 6] != 0.0):
@@ -286,9 +287,6 @@ def lanes_unfit(packed: Packed) -> str:
     if not np.all((q > 0.0) & (q < p) & (p <= 15.0)):
         return "p1 > 15 (the lanes hold p1 <= 15)"
     return ""
-
-
-_KIND_NAMES = {L.K_NSTSTSM: "nststsm", L.K_STSM: "stsm", L.K_FNTSM: "fntsm", L.K_TSM: "tsm"}
 
 
 def _use_lanes(packed: Packed, lanes: bool | None) -> bool:
@@ -382,16 +380,14 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
         cuts = [min(nb, L.LANES * (groups * j // n_threads)) for j in range(n_threads + 1)]
 
     def advance_range(b0: int, b1: int, k0: int, k1: int) -> None:
-        if use_lanes:
-            aot.kernel().run_range_lanes(b0, b1, x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref,
-                                         packed.dist, packed.dsamp, sim.dt, k0, k1, n, sim.control_every,
-                                         sim.record_every, _method_code(sim), sim.divergence_bound, rec_state,
-                                         rec_aux, status, summ, sim.summary_band, sim.steady_start)
-            return
-        aot.kernel().run_range(b0, b1, x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref,
-                               packed.dist, packed.dsamp, sim.dt, k0, k1, n, sim.control_every,
-                               sim.record_every, _method_code(sim), sim.divergence_bound, rec_state, rec_aux,
-                               status, summ, sim.summary_band, sim.steady_start, *work, active, role, tslot, tape)
+        k = aot.kernel()
+        args = (b0, b1, x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist, packed.dsamp,
+                sim.dt, k0, k1, n, sim.control_every, sim.record_every, _method_code(sim), sim.divergence_bound,
+                rec_state, rec_aux, status, summ, sim.summary_band, sim.steady_start)
+        if use_lanes:  # the lanes allocate their own scratch
+            k.run_range_lanes(*args)
+        else:
+            k.run_range(*args, *work, active, role, tslot, tape)
 
     try:
         k0 = 0

@@ -46,7 +46,7 @@ from . import layout as L
 from ._jit import jit, jit_inline
 from .controllers import TINY, int_power, integrator_rate_of_errors, law_term
 from .dynamics import attitude_from_virtual
-from .kernel import locate_divergence
+from .kernel import locate_divergence, state_ok
 from .observers import observer_rates
 from .vecmath import power, sin_cos
 
@@ -82,11 +82,10 @@ T_B = 13  # 6: model input gains b
 T_AR = 19  # 9: attitude reference
 T_E1 = 28  # 6: e1 of the six channels
 T_E2 = 34  # 6: e2
-T_ACC = 40  # 2: nan probe, peak (divergence scan)
-T_W = 42  # 3: law terms w
-T_SIN = 45  # 3: sin of phi, theta, psi
-T_COS = 48  # 3: their cos
-NT_ROWS = 51
+T_W = 40  # 3: law terms w
+T_SIN = 43  # 3: sin of phi, theta, psi
+T_COS = 46  # 3: their cos
+NT_ROWS = 49
 NZ = Z_T + NT_ROWS
 #: time-cache fields of one half-step time: the disturbance (6), then the reference (12)
 NC = 18
@@ -486,10 +485,10 @@ def lane_summarise(Z, nl, t, band, t_steady, live):
 
 @jit
 def run_group(nl, lanes, X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every, method,
-              bound, rec_state, rec_aux, status, summ, band, t_steady, Z, TC, P2, waves, live, xb):
+              bound, rec_state, rec_aux, status, summ, band, t_steady, Z, TC, P2, waves, live, xb, active):
     """Advance the runs ``lanes[l]`` of a batch together from global step k0 to k1: what
     :func:`formflight.kernel.run_one` does for each of them (the arguments are
-    :func:`formflight.kernel.run_range`'s, with the lane scratch ``Z`` ... ``xb``).
+    :func:`formflight.kernel.run_range`'s, with the lane scratch ``Z`` ... ``active``).
 
     A lane whose run diverges has its state, status, summary and held outputs written back at
     once, as the scalar kernel leaves them, and computes on without effect.
@@ -600,48 +599,41 @@ def run_group(nl, lanes, X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, n
             else:
                 for i in range(ns * W):
                     Z[Z_S * W + i] += dt / 6.0 * (Z[Z_ACC * W + i] + Z[Z_KD * W + i])
-        # divergence: kernel.state_ok (every integrated state finite and within the bound), first
-        # over the whole group in one flat count (an integer sum vectorises), then, only where that
-        # finds a state out, lane by lane
+        # divergence: every integrated state finite and within the bound, first over the whole group
+        # in one flat count (an integer sum vectorises), then, only where that finds a state out,
+        # lane by lane with kernel.state_ok
         n_out = 0
         for i in range(ns * W):
             v = Z[Z_S * W + i]
             n_out += 0 if (abs(v) <= bound) & ((v - v) == 0.0) else 1
         if n_out == 0:
             continue
-        for l in range(nl):
-            Z[(Z_T + T_ACC) * W + l] = 0.0
-            Z[(Z_T + T_ACC + 1) * W + l] = 0.0
-        for j in range(ns):
-            for l in range(nl):
-                v = Z[(Z_S + j) * W + l]
-                Z[(Z_T + T_ACC) * W + l] += v * 0.0
-                Z[(Z_T + T_ACC + 1) * W + l] = max(Z[(Z_T + T_ACC + 1) * W + l], abs(v))
         any_live = False
         for l in range(nl):
-            if live[l] and not (Z[(Z_T + T_ACC) * W + l] == 0.0 and Z[(Z_T + T_ACC + 1) * W + l] <= bound):
-                b = lanes[l]
+            if live[l]:
                 for j in range(L.NS):
                     xb[0, j] = Z[(Z_S + j) * W + l]
-                    X[b, 0, j] = Z[(Z_S + j) * W + l]
-                locate_divergence(xb, bound, k + 1, status[b])
-                live[l] = False
-                for j in range(L.NH):
-                    held[b, 0, j] = Z[(Z_H + j) * W + l]
-                for j in range(L.NM):
-                    summ[b, 0, j] = Z[(Z_M + j) * W + l]
+                if not state_ok(xb, bound, active):  # the scalar kernel's test, and its message
+                    locate_divergence(xb, bound, k + 1, status[lanes[l]])
+                    lane_write_back(Z, l, lanes[l], X, held, summ)
+                    live[l] = False
             any_live = any_live or live[l]
         if not any_live:
             break
     for l in range(nl):
         if live[l]:
-            b = lanes[l]
-            for j in range(L.NS):
-                X[b, 0, j] = Z[(Z_S + j) * W + l]
-            for j in range(L.NH):
-                held[b, 0, j] = Z[(Z_H + j) * W + l]
-            for j in range(L.NM):
-                summ[b, 0, j] = Z[(Z_M + j) * W + l]
+            lane_write_back(Z, l, lanes[l], X, held, summ)
+
+
+@jit_inline
+def lane_write_back(Z, l, b, X, held, summ):
+    """Lane l's state, held outputs and online summary back into run b's arrays."""
+    for j in range(L.NS):
+        X[b, 0, j] = Z[(Z_S + j) * W + l]
+    for j in range(L.NH):
+        held[b, 0, j] = Z[(Z_H + j) * W + l]
+    for j in range(L.NM):
+        summ[b, 0, j] = Z[(Z_M + j) * W + l]
 
 
 @jit
@@ -655,7 +647,8 @@ def run_range_lanes(b0, b1, X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1
     P2 = np.zeros((6 * dist.shape[3] * L.ND + 4 * L.NR) * W)
     waves = np.zeros(6 * dist.shape[3] + 4, dtype=np.int64)
     live = np.zeros(W, dtype=np.bool_)
-    xb = np.zeros((1, L.NS))
+    xb = np.zeros((1, L.NS))  # one lane's state, for the scalar kernel's divergence test
+    active = np.full(1, L.POSE, dtype=np.int64)  # the states it tests: no formation states
     lanes = np.zeros(W, dtype=np.int64)
     # the padding repeats a run of the group: it is written back only while live, and a
     # duplicate's values are the very ones of the run it copies
@@ -664,4 +657,4 @@ def run_range_lanes(b0, b1, X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1
         for l in range(W):
             lanes[l] = g0 + min(l, n - 1)
         run_group(W, lanes, X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_every, rec_every,
-                  method, bound, rec_state, rec_aux, status, summ, band, t_steady, Z, TC, P2, waves, live, xb)
+                  method, bound, rec_state, rec_aux, status, summ, band, t_steady, Z, TC, P2, waves, live, xb, active)
