@@ -24,7 +24,7 @@ import formflight as ff
 from formflight import layout as L
 from formflight.errors import ConfigError
 
-from .conftest import circle_scenario
+from .conftest import circle_scenario, formation_scenario
 
 POS_TOL = 1e-9  # m
 ATT_TOL = 1e-9  # rad
@@ -94,6 +94,8 @@ def test_lanes_are_chosen_only_where_they_fit():
     with pytest.raises(ConfigError, match="boundary bands"):
         ff.simulate_batch(banded, lanes=True)
     assert ff.simulate_batch(runs[:3], lanes=True).kernel == "lanes"  # asked for: one padded group
+    with pytest.raises(ConfigError, match="3 vehicles per run"):  # a single formation run, split by level
+        ff.simulate_batch([formation_scenario(t_final=0.05)], lanes=True)
 
 
 def test_lanes_chunking_and_threads_change_no_bit():

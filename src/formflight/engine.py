@@ -216,10 +216,10 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     n_threads = _thread_count(threads)
     levels = formation_levels(packed.ci)
     split = nb == 1 and n_threads > 1 and max(len(lv) for lv in levels) > 1
+    use_lanes = _use_lanes(packed, lanes)  # (a split run has several vehicles: never on the lanes)
     done = None
     if split:
         done = _run_split(packed, sim, rec_state, rec_aux, levels, n_threads, chunk_steps, progress)
-    use_lanes = not split and _use_lanes(packed, lanes)
     if done is None:  # a batch, one thread, no level to share out, or a split run that diverged
         done = _run_whole(packed, sim, rec_state, rec_aux, chunk_steps, progress, threads, use_lanes)
     status, summ = done
