@@ -259,3 +259,32 @@ def test_lane_derivative_and_update_equal_the_scalar_functions():
     np.testing.assert_allclose(zv[lanes.Z_KD:lanes.Z_KD + L.POSE].T, dX[:, 0, :L.POSE], rtol=1e-13, atol=1e-300)
     np.testing.assert_allclose(zv[lanes.Z_H:lanes.Z_H + L.NH].T, held_scalar[:, 0], rtol=1e-13, atol=1e-300)
     np.testing.assert_allclose(zv[lanes.Z_A:lanes.Z_A + L.NA].T, aux[:, 0], rtol=1e-13, atol=1e-300)
+
+
+def test_512_bit_preference_marks_the_function_and_changes_no_bit():
+    """vecmath.prefer_512_bit_vectors puts "prefer-vector-width"="512" on the compiled function that
+    calls it (as formflight.lanes.run_group does), and a loop of powers and sines gives the same bits
+    with and without it: element-wise arithmetic does not depend on the vector width (exact equality)."""
+    from numba import njit
+
+    from formflight import vecmath
+
+    def body(x, a):
+        out = np.empty(x.size)
+        for i in range(x.size):
+            s, c = vecmath.sin_cos(x[i])
+            out[i] = vecmath.power(abs(x[i]), a[i]) * s + c
+        return out
+
+    @njit(error_model="numpy", fastmath={"contract"})
+    def wide(x, a):
+        vecmath.prefer_512_bit_vectors()
+        return body_jit(x, a)
+
+    body_jit = njit(error_model="numpy", fastmath={"contract"}, inline="always")(body)
+    narrow = njit(error_model="numpy", fastmath={"contract"})(body)
+    rng = np.random.default_rng(3)
+    x, a = rng.uniform(-50.0, 50.0, 1003), rng.uniform(0.1, 2.0, 1003)
+    assert np.array_equal(wide(x, a), narrow(x, a))
+    ir = next(iter(wide.inspect_llvm().values()))
+    assert '"prefer-vector-width"="512"' in ir

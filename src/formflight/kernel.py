@@ -344,6 +344,10 @@ def copy2(src, dst):
             dst[i, j] = src[i, j]
 
 
+#: Signals written together by :func:`flush_records` (measured best of 4, 8, 16, 32, 64).
+FLUSH_BAND = 16
+
+
 @jit
 def flush_records(stage, dst, ir0, n, role):
     """``dst[:, :, ir0 + r] = stage[r]`` for the ``n`` staged records ``r < n``.
@@ -356,13 +360,22 @@ def flush_records(stage, dst, ir0, n, role):
     112 ms a record at a time, 57 ms in blocks of 64 and 39 ms in blocks of 256; with
     everything else equal, full recording makes the 50 s formation run about 1.3x slower
     than recording its end points only.
+
+    The copy runs over bands of :data:`FLUSH_BAND` signals: within a band, record by record,
+    each record's values read contiguously and each signal's series written in sequence, so
+    16 output streams are open at a time. Reading a signal down the stage instead (one read
+    per cache line of the stage) took 2.3x as long: experiment 2's records, 120 MB, 82 ms
+    against 36 ms; filling the same memory takes 18 ms.
     """
+    nw = dst.shape[1]
     for i in range(dst.shape[0]):
         if role[i] != L.R_RUN:  # another call records it (and may be writing its rows now)
             continue
-        for j in range(dst.shape[1]):
+        for j0 in range(0, nw, FLUSH_BAND):
+            j1 = min(nw, j0 + FLUSH_BAND)
             for r in range(n):
-                dst[i, j, ir0 + r] = stage[r, i, j]
+                for j in range(j0, j1):
+                    dst[i, j, ir0 + r] = stage[r, i, j]
 
 
 @jit

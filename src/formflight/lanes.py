@@ -48,7 +48,7 @@ from .controllers import TINY, int_power, integrator_rate_of_errors, law_term
 from .dynamics import attitude_from_virtual
 from .kernel import locate_divergence, state_ok
 from .observers import observer_rates
-from .vecmath import power, sin_cos
+from .vecmath import power, prefer_512_bit_vectors, sin_cos
 
 #: Runs per group (:data:`formflight.layout.LANES`).
 W = L.LANES
@@ -493,6 +493,7 @@ def run_group(nl, lanes, X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, n
     A lane whose run diverges has its state, status, summary and held outputs written back at
     once, as the scalar kernel leaves them, and computes on without effect.
     """
+    prefer_512_bit_vectors()  # this function's loops, 8 doubles a vector where the CPU has AVX-512
     ns = L.POSE  # states integrated: a vehicle without a leader has no formation states
     n_seg = dist.shape[3]
     obs = 1.0 if ci[0, L.I_OBS] == 1 else 0.0

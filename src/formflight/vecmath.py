@@ -66,6 +66,28 @@ def fma(typingctx, a, b, c):
     return types.float64(types.float64, types.float64, types.float64), codegen
 
 
+@intrinsic
+def prefer_512_bit_vectors(typingctx):
+    """Mark the calling compiled function ``"prefer-vector-width"="512"`` (no code is emitted).
+
+    LLVM's tuning for Skylake-class CPUs with AVX-512 vectorises loops 256 bits wide (4
+    doubles) unless a function asks for more, as clang's ``-mprefer-vector-width=512`` does
+    with this attribute. Only :func:`formflight.lanes.run_group` asks: its loops over 16
+    lanes ran 1.2-1.3x as fast 512 bits wide (batch of 256 runs, four alternated process
+    pairs), while the scalar kernel, given the same preference for the whole process, lost
+    about 10%. On CPUs without AVX-512 the attribute changes nothing. Element-wise
+    arithmetic gives the same bits at any width.
+    """
+
+    def codegen(context, builder, signature, args):
+        # llvmlite's attribute set admits only flag attributes: a key="value" attribute goes
+        # in through set.add, and is printed as written
+        set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+        return context.get_dummy_value()
+
+    return types.none(), codegen
+
+
 LN2_HI = 6.93147180369123816490e-01  # ln 2 in two parts: LN2_HI has 32 significant bits
 LN2_LO = 1.90821492927058770002e-10
 LN2 = math.log(2.0)
