@@ -344,6 +344,17 @@ def copy2(src, dst):
             dst[i, j] = src[i, j]
 
 
+@jit
+def stage_rows(src, dst, role):
+    """``dst[i, :] = src[i, :]`` for the vehicles this call simulates (role R_RUN): the rows
+    :func:`flush_records` writes out. (A split run's groups each staged every vehicle's
+    rows before, three times the copying of the paper's formation.)"""
+    for i in range(src.shape[0]):
+        if role[i] == L.R_RUN:
+            for j in range(src.shape[1]):
+                dst[i, j] = src[i, j]
+
+
 #: Signals written together by :func:`flush_records` (measured best of 4, 8, 16, 32, 64).
 FLUSH_BAND = 16
 
@@ -550,8 +561,8 @@ def run_one(X, held, pp, mp, ci, g, ref, dist, dsamp, dt, k0, k1, nsteps, ctrl_e
                         aux[i, L.A_ATTCMD + 1] = held[i, L.H_ATTCMD + 1]
                 if pending == 0:
                     ir0 = k // rec_every
-                copy2(X, stage_state[pending])
-                copy2(aux, stage_aux[pending])
+                stage_rows(X, stage_state[pending], role)
+                stage_rows(aux, stage_aux[pending], role)
                 pending += 1
                 if pending == stage_state.shape[0]:
                     flush_records(stage_state, rec_state, ir0, pending, role)
