@@ -90,6 +90,16 @@ def test_exports_round_trip(tmp_path):
 
     back = pd.read_parquet(tmp_path / "r.parquet")
     np.testing.assert_array_equal(back["uav.position.y"].to_numpy(), res.signal("position", "uav")[:, 1])
+    # every column exactly (BYTE_STREAM_SPLIT + LZ4 are lossless; required columns keep NaN), and the
+    # config in the file's metadata
+    import pyarrow.parquet as pq
+
+    cols = res.columns()
+    assert list(back.columns) == list(cols)
+    for name, col in cols.items():
+        np.testing.assert_array_equal(back[name].to_numpy(), col, err_msg=name)
+    meta = pq.read_schema(tmp_path / "r.parquet").metadata[b"formflight"]
+    assert json.loads(meta)["config"] == json.loads(json.dumps(res.config))
     csv = pd.read_csv(tmp_path / "r.csv")
     np.testing.assert_allclose(csv["uav.thrust.u1"], res.signal("thrust", "uav")[:, 0], rtol=1e-9)
     mat = loadmat(tmp_path / "r.mat", simplify_cells=True)
