@@ -234,6 +234,10 @@ def bench_rotorpy(quick: bool) -> dict:
                     "observers and sliding-mode laws. The ratio compares simulators, not identical physics."}
 
 
+#: Calls after the first, each timed (the first call on a fresh install is one sample by nature).
+WARM_CALLS = 5
+
+
 def _cli(args: list[str], env: dict, python: str = sys.executable) -> float:
     t = time.perf_counter()
     subprocess.run([python, "-m", "formflight.cli", *args], env=env, check=True,
@@ -279,7 +283,10 @@ def bench_cold_start() -> dict:
         env = {k: v for k, v in os.environ.items() if not k.startswith(("FORMFLIGHT_", "NUMBA_", "PYTHONPATH"))}
         env["FORMFLIGHT_KERNEL"] = "aot"  # fail rather than fall back unseen
         first = _cli(["run", "paper-formation", "--out", f"{tmp}/a", "--no-figures"], env, py)
-        second = _cli(["run", "paper-formation", "--out", f"{tmp}/b", "--no-figures"], env, py)
+        # later calls: several, each in a new process and a new output folder (the median is the figure)
+        later = [_cli(["run", "paper-formation", "--out", f"{tmp}/b{k}", "--no-figures"], env, py)
+                 for k in range(WARM_CALLS)]
+        second = statistics.median(later)
         with_fig = _cli(["run", "paper-formation", "--out", f"{tmp}/c"], env, py)
         jit_env = {**env, "FORMFLIGHT_KERNEL": "jit", "NUMBA_CACHE_DIR": f"{tmp}/numba-cache"}
         jit_first = _cli(["run", "paper-formation", "--out", f"{tmp}/d", "--no-figures"], jit_env, py)
@@ -287,7 +294,8 @@ def bench_cold_start() -> dict:
     return {"what": "formflight run paper-formation (dt = 5e-4, 50 s, Parquet time series) in a new process, "
                     "on a fresh install",
             "install_s": install_s, "kernel_compile_s": meta.get("compile_s"),
-            "cold_no_figures_s": first, "warm_no_figures_s": second, "warm_with_figures_s": with_fig,
+            "cold_no_figures_s": first, "warm_no_figures_s": second, "warm_no_figures": spread(later),
+            "warm_with_figures_s": with_fig,
             "jit_cold_no_figures_s": jit_first, "jit_warm_no_figures_s": jit_second}
 
 
@@ -472,8 +480,11 @@ def write(results: dict, out: Path) -> None:
     else:
         L.append(f"## 4b. Against crazyflow\n\nNot measured: {cf['why']}.\n")
     c = results["cold_start"]
-    L.append(f"## 5. Start-up\n\n{c['what']}: first call {c['cold_no_figures_s']:.1f} s, second call "
-             f"{c['warm_no_figures_s']:.1f} s; with the 10 figures (PNG + SVG) {c['warm_with_figures_s']:.1f} s. "
+    w = c.get("warm_no_figures")
+    later = (f"later calls {c['warm_no_figures_s']:.2f} s [{w['min_s']:.2f}-{w['max_s']:.2f}], median of {w['repeats']} "
+             "new processes" if w else f"second call {c['warm_no_figures_s']:.1f} s")
+    L.append(f"## 5. Start-up\n\n{c['what']}: first call {c['cold_no_figures_s']:.1f} s, {later}"
+             f"; with the 10 figures (PNG + SVG) {c['warm_with_figures_s']:.1f} s. "
              f"The kernel was compiled during the install, ahead of time (`formflight.aot`): "
              f"{c['kernel_compile_s']} s of the install's {c['install_s']:.0f} s (`pip install '.[all]'` into a new "
              "environment, build included). On numba's JIT alone, with a fresh cache (`FORMFLIGHT_KERNEL=jit`, "
@@ -601,7 +612,8 @@ def main() -> None:
                        f"compiled during the install, {res['cold_start']['kernel_compile_s']} s)",
                "measured": f"{res['cold_start']['cold_no_figures_s']:.1f} s", "target": "<= 10 s",
                "met": res["cold_start"]["cold_no_figures_s"] <= TARGETS["cold_start_s"]})
-    tg.append({"what": "second call (no figures)", "measured": f"{res['cold_start']['warm_no_figures_s']:.1f} s",
+    tg.append({"what": f"second call (no figures; median of {WARM_CALLS} calls)",
+               "measured": f"{res['cold_start']['warm_no_figures_s']:.2f} s",
                "target": "<= 2 s", "met": res["cold_start"]["warm_no_figures_s"] <= TARGETS["warm_start_s"]})
     tg.append({"what": "1000-run batch peak memory", "measured": f"{res['memory']['peak_rss_mb']:.0f} MB",
                "target": "<= 2048 MB", "met": res["memory"]["peak_rss_mb"] <= TARGETS["batch1000_peak_rss_mb"]})
