@@ -284,9 +284,8 @@ def bench_cold_start() -> dict:
         env["FORMFLIGHT_KERNEL"] = "aot"  # fail rather than fall back unseen
         first = _cli(["run", "paper-formation", "--out", f"{tmp}/a", "--no-figures"], env, py)
         # later calls: several, each in a new process and a new output folder (the median is the figure)
-        later = [_cli(["run", "paper-formation", "--out", f"{tmp}/b{k}", "--no-figures"], env, py)
-                 for k in range(WARM_CALLS)]
-        second = statistics.median(later)
+        later = spread([_cli(["run", "paper-formation", "--out", f"{tmp}/b{k}", "--no-figures"], env, py)
+                        for k in range(WARM_CALLS)])
         with_fig = _cli(["run", "paper-formation", "--out", f"{tmp}/c"], env, py)
         jit_env = {**env, "FORMFLIGHT_KERNEL": "jit", "NUMBA_CACHE_DIR": f"{tmp}/numba-cache"}
         jit_first = _cli(["run", "paper-formation", "--out", f"{tmp}/d", "--no-figures"], jit_env, py)
@@ -294,7 +293,7 @@ def bench_cold_start() -> dict:
     return {"what": "formflight run paper-formation (dt = 5e-4, 50 s, Parquet time series) in a new process, "
                     "on a fresh install",
             "install_s": install_s, "kernel_compile_s": meta.get("compile_s"),
-            "cold_no_figures_s": first, "warm_no_figures_s": second, "warm_no_figures": spread(later),
+            "cold_no_figures_s": first, "warm_no_figures_s": later["median_s"], "warm_no_figures": later,
             "warm_with_figures_s": with_fig,
             "jit_cold_no_figures_s": jit_first, "jit_warm_no_figures_s": jit_second}
 

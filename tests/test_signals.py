@@ -90,7 +90,7 @@ def test_exports_round_trip(tmp_path):
 
     back = pd.read_parquet(tmp_path / "r.parquet")
     np.testing.assert_array_equal(back["uav.position.y"].to_numpy(), res.signal("position", "uav")[:, 1])
-    # every column exactly (BYTE_STREAM_SPLIT + LZ4 are lossless; required columns keep NaN), and the
+    # every column exactly (BYTE_STREAM_SPLIT + LZ4 are lossless, the columns required), and the
     # config in the file's metadata
     import pyarrow.parquet as pq
 

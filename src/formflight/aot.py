@@ -54,10 +54,13 @@ SOURCES = ("_jit.py", "controllers.py", "disturbances.py", "dynamics.py", "forma
 #: The kernel's argument types, as numba spells them: ``(dtype, ndim)`` for a C-contiguous
 #: array, a bare dtype for a scalar. ``tests/test_aot.py`` checks them against the signature
 #: the JIT infers from the engine's calls.
-RUN_ONE_ARGS = (
+#: The first of them, up to t_steady, are also the lanes' (which allocate their own scratch).
+RUN_ONE_SHARED_ARGS = (
     ("f8", 2), ("f8", 2), ("f8", 2), ("f8", 2), ("i8", 2), ("f8", 2), ("f8", 3), ("f8", 4), ("f8", 3),  # X .. dsamp
     "f8", "i8", "i8", "i8", "i8", "i8", "i8", "f8",  # dt, k0, k1, nsteps, ctrl_every, rec_every, method, bound
     ("f8", 3), ("f8", 3), ("i8", 1), ("f8", 2), "f8", "f8",  # rec_state, rec_aux, status, summ, band, t_steady
+)
+RUN_ONE_ARGS = RUN_ONE_SHARED_ARGS + (
     ("f8", 1), ("f8", 2), ("f8", 2), ("f8", 3), ("f8", 2), ("f8", 3), ("f8", 3), ("f8", 3), ("f8", 3),  # scratch
     ("i8", 1), ("i8", 1), ("i8", 1), ("f8", 4),  # active, role, tslot, tape
 )
@@ -79,7 +82,7 @@ def run_range_args() -> tuple:
 def run_range_lanes_args() -> tuple:
     """The arguments of :func:`formflight.lanes.run_range_lanes`: run_range's without the scratch
     (the lanes allocate their own)."""
-    return run_range_args()[:2 + 23]
+    return run_range_args()[:2 + len(RUN_ONE_SHARED_ARGS)]
 
 
 def source_digest(folder: Path = PACKAGE_DIR) -> str:

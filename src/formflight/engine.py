@@ -363,7 +363,7 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
     nrec = rec_state.shape[-1]
     nb, nv = packed.x0.shape[:2]
     x, held, status, summ = _initial(packed)
-    work = _scratch(nb, nv, nrec)
+    work = () if use_lanes else _scratch(nb, nv, nrec)  # the lanes allocate their own scratch
     active = _active_states(packed.ci)
     role, tslot, tape = _no_tape(nv)
     calling_thread = (nb == 1 or threads == 1) and not use_lanes  # no thread pool to compile or start
@@ -384,7 +384,7 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
         args = (b0, b1, x, held, packed.pp, packed.mp, packed.ci, packed.g, packed.ref, packed.dist, packed.dsamp,
                 sim.dt, k0, k1, n, sim.control_every, sim.record_every, _method_code(sim), sim.divergence_bound,
                 rec_state, rec_aux, status, summ, sim.summary_band, sim.steady_start)
-        if use_lanes:  # the lanes allocate their own scratch
+        if use_lanes:
             k.run_range_lanes(*args)
         else:
             k.run_range(*args, *work, active, role, tslot, tape)
