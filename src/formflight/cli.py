@@ -19,7 +19,10 @@ import click
 
 from .core.errors import ConfigError
 
-PROGRESS_MIN_VEHICLE_STEPS = 600_000  # about two seconds of simulation, compilation aside
+PROGRESS_MIN_SECONDS = 2.0  # runs expected to take longer show a progress bar (on a terminal)
+SIMULATION_RATE = 5e5  # vehicle-steps a second, one core: a low estimate (make bench measures 6e5)
+OUTPUT_RATE = 2e6  # vehicle-steps of recording written a second (metrics and time series)
+FIGURES_SECONDS = 3.0  # the figure set, about (make bench: within 3 s of the run without figures)
 
 
 #: The exit status of each outcome (also in ``formflight --help`` and the README).
@@ -186,6 +189,48 @@ def show(scenario: str, dt: float | None, t_final: float | None, sets: tuple[str
     click.echo(json.dumps(cfg, indent=2))
 
 
+class RunProgress:
+    """One bar over a whole run: the simulation, then the metrics, time series and figures.
+
+    Shown on standard error, and only when that is a terminal and the run is expected to take
+    longer than :data:`PROGRESS_MIN_SECONDS`; each part gets the share of the bar its expected
+    time has. Reports may come from several threads (the variants of a comparison).
+    """
+
+    def __init__(self, label: str, simulation_s: float, outputs_s: float) -> None:
+        import threading
+
+        total = simulation_s + outputs_s
+        self.share = simulation_s / total if total > 0 else 1.0
+        self.shown = total >= PROGRESS_MIN_SECONDS and sys.stderr.isatty()
+        self._bar = (click.progressbar(length=1000, label=label, file=sys.stderr, item_show_func=lambda s: s)
+                     if self.shown else None)
+        self._at = 0
+        self._lock = threading.Lock()
+
+    def __enter__(self) -> RunProgress:
+        if self._bar is not None:
+            self._bar.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(*exc)
+
+    def simulation(self, fraction: float) -> None:
+        self._to(self.share * fraction, "simulation")
+
+    def outputs(self, stage: str, fraction: float) -> None:
+        self._to(self.share + (1 - self.share) * fraction, stage)
+
+    def _to(self, fraction: float, stage: str) -> None:
+        with self._lock:
+            k = min(1000, int(1000 * fraction))
+            if self._bar is not None and k >= self._at:
+                self._bar.update(k - self._at, stage)
+                self._at = k
+
+
 @main.command()
 @click.argument("scenario")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
@@ -231,22 +276,12 @@ def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, fig
     engine.check_size(runs, len(sf.scenario.vehicles), sf.scenario.sim)  # the variants run at once
     with output_target(out, force) as target:
         n = sf.scenario.sim.n_steps * len(sf.scenario.vehicles) * runs
+        bar = RunProgress(sf.name, n / SIMULATION_RATE, n / OUTPUT_RATE + (0 if no_figures else FIGURES_SECONDS))
         t0 = time.perf_counter()
-        with announce_compilation(_to_stderr):
-            if n >= PROGRESS_MIN_VEHICLE_STEPS:
-                with click.progressbar(length=1000, label=f"{sf.name}", file=sys.stderr) as bar:
-                    done = [0]
-
-                    def prog(x: float) -> None:
-                        k = int(1000 * x)
-                        bar.update(k - done[0])
-                        done[0] = k
-
-                    study = run_study(sf, rule, progress=prog)
-            else:
-                study = run_study(sf, rule)
-        write_run(study, sf, target, figures=not no_figures, mat=mat, fmt=fmt, export_every=export_every,
-                  force=force)
+        with bar, announce_compilation(_to_stderr):
+            study = run_study(sf, rule, progress=bar.simulation if bar.shown else None)
+            write_run(study, sf, target, figures=not no_figures, mat=mat, fmt=fmt, export_every=export_every,
+                      force=force, progress=bar.outputs if bar.shown else None)
     n_files = sum(1 for f in target.rglob("*") if f.is_file())
     bad = [r for r in study.results.values() if not r.ok]
     click.echo(f"{sf.name}: {len(study.results)} run(s) in {time.perf_counter() - t0:.2f} s, "

@@ -67,13 +67,46 @@ def envelope(t: np.ndarray, y: np.ndarray, bins: int = MAX_POINTS // 2) -> tuple
     return t[idx], y[idx]
 
 
+def _grid_layout(fig, rows: int, cols: int, row_gap: float = 0.45, col_gap: float = 0.9) -> None:
+    """Fixed margins and gaps (inches) for a grid of axes with a suptitle.
+
+    Room for tick labels and axis labels between the axes; the saved file is cropped to its
+    contents (``savefig.bbox = "tight"``). matplotlib's ``tight_layout`` would measure every
+    text first, a third of the time a figure takes to draw.
+    """
+    w, h = fig.get_size_inches()
+    left, right, bottom, top = 0.75, 0.15, 0.5, 0.55
+    axes_h = (h - bottom - top - row_gap * (rows - 1)) / rows
+    axes_w = (w - left - right - col_gap * (cols - 1)) / cols
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        hspace=row_gap / axes_h, wspace=col_gap / axes_w)
+
+
+def _plain_ticks():
+    from matplotlib.ticker import FuncFormatter
+
+    return FuncFormatter(lambda v, _pos: f"{v:g}")
+
+
+def _no_ticks():
+    from matplotlib.ticker import NullFormatter
+
+    return NullFormatter()
+
+
 def save(fig, out: Path, name: str, written: list[Path]) -> None:
-    """Write ``name.<ext>`` for each of :data:`FORMATS` (PNG at 200 dpi; SVG and PDF are vector)."""
+    """Write ``name.<ext>`` for each of :data:`FORMATS` (PNG at 200 dpi; SVG and PDF are vector).
+
+    The figure is cropped to its contents once (the tight box is measured once for all the
+    formats), and the PNG is compressed at zlib level 1: a third larger than level 6, four
+    times faster to write.
+    """
     out.mkdir(parents=True, exist_ok=True)
+    box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(0.1)
     for ext in FORMATS:
-        kw = {"dpi": 200} if ext == "png" else {}
+        kw = {"dpi": 200, "pil_kwargs": {"compress_level": 1}} if ext == "png" else {}
         p = out / f"{name}.{ext}"
-        fig.savefig(p, **kw)
+        fig.savefig(p, bbox_inches=box, **kw)
         written.append(p)
     _plt().close(fig)
 
@@ -156,6 +189,8 @@ def derived_channels(series: Series, arrays: list[np.ndarray], comps: list[tuple
                             label="reference" if k == 0 else None, alpha=0.8)
             if symlog is not None and row in symlog:
                 ax.set_yscale("symlog", linthresh=symlog[row])
+                ax.yaxis.set_major_formatter(_plain_ticks())  # plain text: mathtext labels cost 0.3 s a figure
+                ax.yaxis.set_minor_formatter(_no_ticks())
             ax.set_ylabel(f"{cname} ({unit})")
             if row == len(comps) - 1:
                 ax.set_xlabel("t (s)")
@@ -164,7 +199,7 @@ def derived_channels(series: Series, arrays: list[np.ndarray], comps: list[tuple
             if row == 0 and col == 0:
                 ax.legend(fontsize=7, ncol=min(5, len(series) + 1), loc="upper right")
     fig.suptitle(title)
-    fig.tight_layout()
+    _grid_layout(fig, len(comps), ncol)
     save(fig, out, name, written)
 
 
@@ -188,7 +223,7 @@ def observer(series: Series, title: str, out: Path, name: str, written: list[Pat
     axes[-1, 0].set_xlabel("t (s)")
     axes[-1, 1].set_xlabel("t (s)")
     fig.suptitle(title)
-    fig.tight_layout()
+    _grid_layout(fig, 6, 2)
     save(fig, out, name, written)
 
 

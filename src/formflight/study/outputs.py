@@ -9,7 +9,9 @@ import shutil
 import signal
 import tempfile
 import threading
+from collections.abc import Callable
 from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +22,7 @@ from ..analysis import figures as F
 from ..analysis import tables as T
 from ..core.errors import ConfigError
 from ..scenarios.files import ScenarioFile
+from . import drawing
 from .experiment import Study
 
 
@@ -218,8 +221,9 @@ def staging(out: Path | str, force: bool = False):
                 tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
             try:
                 yield tmp
-            except OSError as err:
-                raise EnvironmentFailure(err.filename or tmp, err.strerror or str(err)) from err
+            except OSError as err:  # named as the output it was for (the staging folder is about to go)
+                where = str(err.filename or tmp).replace(str(tmp), str(path), 1)
+                raise EnvironmentFailure(where, err.strerror or str(err)) from err
             with signals_held():
                 raise_pending()
                 _commit(tmp, path)
@@ -279,42 +283,74 @@ def series_of(study: Study) -> F.Series:
     return [(name, res, name) for name in res.vehicles]
 
 
-def study_figures(study: Study, sf: ScenarioFile, out: Path, written: list[Path], prefix: str = "") -> None:
-    """The figure set of a run: trajectories, per-axis tracking and errors, attitude, observer, inputs, formation."""
+def figure_tasks(study: Study, sf: ScenarioFile, out: Path, prefix: str = "") -> list[drawing.FigureTask]:
+    """The figure set of a run, one task a figure, the costliest first (see :mod:`.drawing`).
+
+    Trajectories in 3-D and in x-y, per-axis position and attitude tracking and errors, the
+    observer's estimates, the inputs and, where there are followers, the formation variables
+    and errors.
+    """
     s = series_of(study)
     dt = study.results[study.variants[0].label].dt
     tag = f"{sf.name}, dt = {dt:g} s"
     w0, w1 = sf.analysis["steady_window"]
     c0 = sf.analysis["chatter_window"][0]
-    F.trajectories_3d(s, f"3-D trajectories ({tag})", out, f"{prefix}trajectories_3d", written)
-    F.xy_projection(s, f"x-y projection ({tag})", out, f"{prefix}xy_projection", written)
     pos = [(0, "x", "m"), (1, "y", "m"), (2, "z", "m")]
     att = [(0, "phi", "rad"), (1, "theta", "rad"), (2, "psi", "rad")]
-    F.channels(s, "position", "reference_position", pos, f"Position tracking ({tag})", out,
-               f"{prefix}position_tracking", written)
-    F.channels(s, "position_error", None, pos, f"Position errors ({tag})", out, f"{prefix}position_errors", written,
-               zoom=(w0, w1))
-    F.channels(s, "attitude", "attitude_reference", att, f"Attitude tracking ({tag})", out, f"{prefix}attitude_tracking",
-               written)
-    F.channels(s, "attitude_error", None, att, f"Attitude errors ({tag})", out, f"{prefix}attitude_errors", written,
-               zoom=(w0, w1))
-    F.observer(s, f"Disturbance observer: estimate vs true and error ({tag})", out, f"{prefix}observer", written)
-    F.inputs(s, f"Thrust and torques ({tag})", out, f"{prefix}inputs", written, zoom=(c0, min(c0 + 1.0, w1)))
+    tasks: list[drawing.FigureTask] = [
+        partial(F.inputs, s, f"Thrust and torques ({tag})", out, f"{prefix}inputs", zoom=(c0, min(c0 + 1.0, w1))),
+        partial(F.observer, s, f"Disturbance observer: estimate vs true and error ({tag})", out, f"{prefix}observer"),
+        partial(F.channels, s, "position_error", None, pos, f"Position errors ({tag})", out,
+                f"{prefix}position_errors", zoom=(w0, w1)),
+        partial(F.channels, s, "attitude_error", None, att, f"Attitude errors ({tag})", out,
+                f"{prefix}attitude_errors", zoom=(w0, w1)),
+    ]
     followers = [(lab, r, v) for lab, r, v in s if r.config["vehicles"][r.vehicles.index(v)].get("follower")]
     if followers:
         lam = [(0, "lambda_x", "m"), (1, "lambda_y", "m"), (2, "e_psi", "rad")]
-        F.channels(followers, "formation", None, lam, f"Formation variables ({tag})", out,
-                   f"{prefix}formation_variables", written)
-        arrays = [ev.measured_formation_error(r, v) for _, r, v in followers]
-        F.derived_channels(followers, arrays, [(0, "lambda_x error", "m"), (1, "lambda_y error", "m")],
-                           f"Formation errors, measured positions ({tag})", out, f"{prefix}formation_errors", written,
-                           zoom=(w0, w1))
+        errors = [(0, "lambda_x error", "m"), (1, "lambda_y error", "m")]
+        tasks += [
+            partial(_formation_errors, followers, errors, f"Formation errors, measured positions ({tag})", out,
+                    f"{prefix}formation_errors", zoom=(w0, w1)),
+            partial(F.channels, followers, "formation", None, lam, f"Formation variables ({tag})", out,
+                    f"{prefix}formation_variables"),
+        ]
+    tasks += [
+        partial(F.channels, s, "attitude", "attitude_reference", att, f"Attitude tracking ({tag})", out,
+                f"{prefix}attitude_tracking"),
+        partial(F.channels, s, "position", "reference_position", pos, f"Position tracking ({tag})", out,
+                f"{prefix}position_tracking"),
+        partial(F.trajectories_3d, s, f"3-D trajectories ({tag})", out, f"{prefix}trajectories_3d"),
+        partial(F.xy_projection, s, f"x-y projection ({tag})", out, f"{prefix}xy_projection"),
+    ]
+    return tasks
+
+
+def _formation_errors(followers: F.Series, comps, title: str, out: Path, name: str, written: list[Path],
+                      zoom: tuple[float, float]) -> None:
+    arrays = [ev.measured_formation_error(r, v) for _, r, v in followers]
+    F.derived_channels(followers, arrays, comps, title, out, name, written, zoom=zoom)
+
+
+def study_figures(study: Study, sf: ScenarioFile, out: Path, written: list[Path], prefix: str = "",
+                  meanwhile: Callable[[], None] | None = None, progress: drawing.Progress | None = None) -> None:
+    """Draw the figure set of a run (:func:`figure_tasks`) into ``out``, on every core (:func:`.drawing.draw`)."""
+    drawing.draw(figure_tasks(study, sf, out, prefix), written, meanwhile=meanwhile, progress=progress)
 
 
 def _export(res, base: Path, fmt: str, mat: bool) -> None:
     """One run's time series as Parquet (``.npz`` where pyarrow is not installed), CSV or ``.npz`` on
     request, and optionally .mat."""
     base.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        _write_series(res, base, fmt, mat)
+    except OSError as err:
+        if err.filename is not None:
+            raise
+        raise OSError(err.errno, err.strerror or str(err), str(base.with_suffix(f".{fmt}"))) from err
+
+
+def _write_series(res, base: Path, fmt: str, mat: bool) -> None:
     if fmt == "parquet":
         try:
             res.to_parquet(base.with_suffix(".parquet"))
@@ -328,29 +364,49 @@ def _export(res, base: Path, fmt: str, mat: bool) -> None:
         res.to_mat(base.with_suffix(".mat"))
 
 
+FIGURE_SHARE = 0.8  # of the time writing a run's outputs takes, about the figures' (measured, paper-formation)
+
+
 def write_run(study: Study, sf: ScenarioFile, out: Path, *, figures: bool = True, mat: bool = False,
-              fmt: str = "parquet", export_every: int = 1, force: bool = False) -> list[Path]:
+              fmt: str = "parquet", export_every: int = 1, force: bool = False,
+              progress: Callable[[str, float], None] | None = None) -> list[Path]:
     """Everything ``formflight run`` writes, into ``out`` (staged, so whole or not at all).
 
-    The time series are written by a second thread while this one computes the metrics,
-    tables and figures: pyarrow encodes and compresses without the GIL (measured, the
-    Parquet file of paper-formation, 240 MB of series, took 0.8 s of a 4.3 s run). The
-    pool is left, and so waited for, before the staged folder is moved into place, and an
-    error in either thread is raised here.
+    The figures are drawn on every core (:mod:`.drawing`); this process, once the others are
+    started, hands the time series to a thread (pyarrow encodes and compresses without the
+    GIL), writes the metrics and tables, and then draws figures too. Everything is waited for
+    before the staged folder is moved into place, and an error anywhere is raised here.
+    ``progress`` is told the stage and the fraction of the outputs written: the metrics and
+    time series first, then each figure.
     """
     from concurrent.futures import ThreadPoolExecutor
 
+    def report(stage: str, fraction: float) -> None:
+        if progress is not None:
+            progress(stage, fraction)
+
     with staging(out, force) as tmp, ThreadPoolExecutor(max_workers=1) as pool:
         written: list[Path] = []
-        exports = [pool.submit(_export, study.results[v.label].thinned(export_every), tmp / "timeseries" / v.label,
-                               fmt, mat) for v in study.variants]
-        doc = study_metrics(study, sf)
-        dump_json(tmp / "metrics.json", doc)
-        if len(study.variants) > 1:
-            T.write(T.paper_tables(doc["runs"], study.results[study.variants[0].label].vehicles[0]), tmp / "tables",
-                    written)
+        exports = []
+
+        def metrics_and_series() -> None:
+            report("metrics and time series", 0.0)
+            exports.extend(pool.submit(_export, study.results[v.label].thinned(export_every),
+                                       tmp / "timeseries" / v.label, fmt, mat) for v in study.variants)
+            doc = study_metrics(study, sf)
+            dump_json(tmp / "metrics.json", doc)
+            if len(study.variants) > 1:
+                T.write(T.paper_tables(doc["runs"], study.results[study.variants[0].label].vehicles[0]),
+                        tmp / "tables", written)
+
         if figures:
-            study_figures(study, sf, tmp / "figures", written)
+            def figure_done(k: int, n: int) -> None:
+                report(f"figures {k}/{n}", FIGURE_SHARE * k / n + (1 - FIGURE_SHARE))
+
+            study_figures(study, sf, tmp / "figures", written, meanwhile=metrics_and_series, progress=figure_done)
+        else:
+            metrics_and_series()
         for f in exports:
             f.result()
+        report("done", 1.0)
     return written
