@@ -34,6 +34,7 @@ TARGETS = {
     "cold_start_s": 10.0,
     "warm_start_s": 2.0,
     "batch1000_peak_rss_mb": 2048,
+    "figures_extra_s": 3.0,
 }
 
 
@@ -295,7 +296,9 @@ def bench_cold_start() -> dict:
         # later calls: several, each in a new process and a new output folder (the median is the figure)
         later = spread([_cli(["run", "paper-formation", "--out", f"{tmp}/b{k}", "--no-figures"], env, py)
                         for k in range(WARM_CALLS)])
-        with_fig = _cli(["run", "paper-formation", "--out", f"{tmp}/c"], env, py)
+        # with the figures: as many calls, alternated with none (the difference of medians is the figure)
+        with_fig = spread([_cli(["run", "paper-formation", "--out", f"{tmp}/c{k}"], env, py)
+                           for k in range(WARM_CALLS)])
         jit_env = {**env, "FORMFLIGHT_KERNEL": "jit", "NUMBA_CACHE_DIR": f"{tmp}/numba-cache"}
         jit_first = _cli(["run", "paper-formation", "--out", f"{tmp}/d", "--no-figures"], jit_env, py)
         jit_second = _cli(["run", "paper-formation", "--out", f"{tmp}/e", "--no-figures"], jit_env, py)
@@ -303,7 +306,7 @@ def bench_cold_start() -> dict:
                     "on a fresh install",
             "install_s": install_s, "kernel_compile_s": meta.get("compile_s"),
             "cold_no_figures_s": first, "warm_no_figures_s": later["median_s"], "warm_no_figures": later,
-            "warm_with_figures_s": with_fig,
+            "warm_with_figures_s": with_fig["median_s"], "warm_with_figures": with_fig,
             "jit_cold_no_figures_s": jit_first, "jit_warm_no_figures_s": jit_second}
 
 
@@ -492,7 +495,9 @@ def write(results: dict, out: Path) -> None:
     later = (f"later calls {c['warm_no_figures_s']:.2f} s [{w['min_s']:.2f}-{w['max_s']:.2f}], median of {w['repeats']} "
              "new processes" if w else f"second call {c['warm_no_figures_s']:.1f} s")
     L.append(f"## 5. Start-up\n\n{c['what']}: first call {c['cold_no_figures_s']:.1f} s, {later}"
-             f"; with the 10 figures (PNG + SVG) {c['warm_with_figures_s']:.1f} s. "
+             f"; with the 10 figures (PNG + SVG) {c['warm_with_figures_s']:.2f} s"
+             + (f" [{c['warm_with_figures']['min_s']:.2f}-{c['warm_with_figures']['max_s']:.2f}]"
+                if c.get("warm_with_figures") else "") + ". "
              f"The kernel was compiled during the install, ahead of time (`formflight.build`): "
              f"{c['kernel_compile_s']} s of the install's {c['install_s']:.0f} s (`pip install '.[all]'` into a new "
              "environment, build included). On numba's JIT alone, with a fresh cache (`FORMFLIGHT_KERNEL=jit`, "
@@ -623,6 +628,10 @@ def main() -> None:
     tg.append({"what": f"second call (no figures; median of {WARM_CALLS} calls)",
                "measured": f"{res['cold_start']['warm_no_figures_s']:.2f} s",
                "target": "<= 2 s", "met": res["cold_start"]["warm_no_figures_s"] <= TARGETS["warm_start_s"]})
+    extra = res["cold_start"]["warm_with_figures_s"] - res["cold_start"]["warm_no_figures_s"]
+    tg.append({"what": f"the 10 figures' extra time (median of {WARM_CALLS} calls with figures, less the median "
+                       "without)", "measured": f"{extra:.2f} s", "target": "<= 3 s",
+               "met": extra <= TARGETS["figures_extra_s"]})
     tg.append({"what": "1000-run batch peak memory", "measured": f"{res['memory']['peak_rss_mb']:.0f} MB",
                "target": "<= 2048 MB", "met": res["memory"]["peak_rss_mb"] <= TARGETS["batch1000_peak_rss_mb"]})
     res["targets"] = tg

@@ -113,8 +113,8 @@ def test_one_bar_covers_the_simulation_and_every_output_on_a_terminal(tmp_path):
     status, out, terminal = _run_on_a_terminal(["run", "paper-formation", "--figure-format", "png",
                                                 "--out", str(tmp_path / "d")])
     assert status == 0, terminal
-    assert "simulation" in terminal, terminal
-    assert "figures 10/10" in terminal and "100%" in terminal, terminal
+    assert "simulation" in terminal, terminal[-300:]
+    assert "figures 10/10" in terminal and "100%" in terminal, terminal[-300:]
     assert "files in" in out and "[#" not in out  # the bar never goes to standard output
 
 

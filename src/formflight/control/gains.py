@@ -254,7 +254,7 @@ def time_scaled(gains: NSTSTSMGains, lam: float) -> NSTSTSMGains:
     k3 and p1/q1 are unchanged (equations.md, "a third look"): the knob that made
     the paper's law fly a small quadrotor with motor lag (``lam`` about 2-3).
     """
-    lam = positive("time scale", lam)
+    lam = positive("time_scale", lam)
     return NSTSTSMGains(beta=tuple(b / lam**1.4 for b in gains.beta), k1=tuple(k / lam**2 for k in gains.k1),
                         k2=tuple(k / lam**3 for k in gains.k2), k3=gains.k3, p1=gains.p1, q1=gains.q1)
 

@@ -121,8 +121,8 @@ class Limits:
         positive("limits.uz_floor", self.uz_floor)
         nonnegative("limits.thrust_min", self.thrust_min)
         for name in ("thrust_max", "roll_pitch_input_max", "yaw_torque_max"):
-            v = float(getattr(self, name))
-            if math.isnan(v) or v <= 0:
+            v = getattr(self, name)
+            if isinstance(v, (str, bytes, bool)) or not isinstance(v, (int, float)) or math.isnan(v) or v <= 0:
                 raise ConfigError(f"limits.{name}", v, "a number > 0 (inf for no limit)")
         if self.thrust_max <= self.thrust_min:
             raise ConfigError("limits.thrust_max", self.thrust_max, f"> thrust_min = {self.thrust_min}")

@@ -113,15 +113,18 @@ def circle(radius: float = 1.0, period: float = 5.0, altitude: float = 1.0) -> R
     w = 2 * math.pi / positive("reference.period", period)
     radius = positive("reference.radius", radius)
     return Reference(x=Axis(amplitude=radius, omega=w), y=Axis(amplitude=radius, omega=w, phase=math.pi / 2),
-                     z=Axis(c0=altitude), name="circle")
+                     z=Axis(c0=finite("reference.altitude", altitude)), name="circle")
 
 
 def s_curve(amplitude: float = 0.5, period: float = 10.0, speed: float = 0.5, altitude: float = 1.0) -> Reference:
     """The paper's experiment-2 leader path: ``x_d = A sin(2 pi t/T), y_d = v t, z_d = h, psi_d = 0``."""
     w = 2 * math.pi / positive("reference.period", period)
-    return Reference(x=Axis(amplitude=amplitude, omega=w), y=Axis(c1=speed), z=Axis(c0=altitude), name="s-curve")
+    return Reference(x=Axis(amplitude=finite("reference.amplitude", amplitude), omega=w),
+                     y=Axis(c1=finite("reference.speed", speed)), z=Axis(c0=finite("reference.altitude", altitude)),
+                     name="s-curve")
 
 
 def hover(x: float = 0.0, y: float = 0.0, z: float = 1.0, psi: float = 0.0) -> Reference:
     """A constant set point."""
-    return Reference(x=Axis(c0=x), y=Axis(c0=y), z=Axis(c0=z), psi=Axis(c0=psi), name="hover")
+    return Reference(x=Axis(c0=finite("reference.x", x)), y=Axis(c0=finite("reference.y", y)),
+                     z=Axis(c0=finite("reference.z", z)), psi=Axis(c0=finite("reference.psi", psi)), name="hover")

@@ -30,6 +30,7 @@ from ..control.gains import (
     time_scaled,
 )
 from ..core.errors import ConfigError, closest
+from ..core.validation import finite, positive
 from ..model import disturbances as D
 from ..model.observers import ObserverGains
 from ..model.params import Limits, VehicleParams, preset
@@ -278,7 +279,15 @@ def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario
 
 def build(raw: dict[str, Any], source: str = "") -> ScenarioFile:
     """Validate a raw scenario table (as read from TOML) and build its objects."""
-    cfg = SCHEMA.check("", copy.deepcopy(raw))
+    return objects(SCHEMA.check("", copy.deepcopy(raw)), raw, source)
+
+
+def objects(cfg: dict[str, Any], raw: dict[str, Any] | None = None, source: str = "") -> ScenarioFile:
+    """The objects of a scenario table already checked by :data:`SCHEMA` (defaults filled).
+
+    The constructors check every value again (the API is as strict as the files): the tests
+    hand this function values the schema refuses and expect the same refusal from them.
+    """
     sim = _build_sim(cfg["sim"])
     vehicles = tuple(_build_vehicle(f"vehicle[{i}]", v) for i, v in enumerate(cfg["vehicle"]))
     scen = _wrap("vehicle", lambda: Scenario(vehicles=vehicles, sim=sim, name=cfg["name"],
@@ -296,7 +305,8 @@ def build(raw: dict[str, Any], source: str = "") -> ScenarioFile:
             a[key] = [t0, t1]
         if not 0 <= t0 < t1:
             raise ConfigError(f"analysis.{key}", a[key], "[t0, t1] with 0 <= t0 < t1")
-    return ScenarioFile(cfg["name"], cfg["description"], scen, cfg["compare"], cfg["baseline_rule"], a, raw, source)
+    return ScenarioFile(cfg["name"], cfg["description"], scen, cfg["compare"], cfg["baseline_rule"], a,
+                        cfg if raw is None else raw, source)
 
 
 def _wrap(prefix: str, make):
@@ -396,15 +406,15 @@ def gains_from(path: str, kind: str, g: Any):
 
 
 def _controller_from(path: str, c: dict[str, Any]) -> ControllerConfig:
-    kind = c["kind"]
+    kind = _wrap(path, lambda: ControllerKind.parse(c["kind"])).value
     gains = gains_from(f"{path}.gains", kind, c["gains"])
-    if c["time_scale"] != 1.0:
+    if _wrap(path, lambda: positive("time_scale", c["time_scale"])) != 1.0:
         if kind != "nststsm":
             raise ConfigError(f"{path}.time_scale", c["time_scale"], "1 for laws other than nststsm")
         gains = time_scaled(gains, c["time_scale"])
     b = c["bands"]
     bands = Bands() if b == "none" else Bands.recommended() if b == "recommended" else Bands(tuple(b["e2"]), tuple(b["s"]))
-    obs = _wrap(f"{path}.observer", lambda: ObserverGains(tuple(c["observer"]["kd1"]), tuple(c["observer"]["kd2"]),
+    obs = _wrap(f"{path}.observer", lambda: ObserverGains(c["observer"]["kd1"], c["observer"]["kd2"],
                                                           c["observer"]["gamma"]))
     return _wrap(path, lambda: ControllerConfig(kind=kind, gains=gains, observer=obs, use_observer=c["use_observer"],
                                                 bands=bands))
@@ -418,12 +428,13 @@ def _build_vehicle(path: str, v: dict[str, Any]) -> VehicleSpec:
     if v["follower"] is not None:
         f = v["follower"]
         fg = f["gains"]
-        gains = _wrap(f"{path}.follower.gains", lambda: FormationGains(tuple(fg["c_m"]), tuple(fg["k_m1"]),
-                                                                       tuple(fg["k_m2"]), tuple(fg["k_m3"]), fg["band"]))
+        gains = _wrap(f"{path}.follower.gains", lambda: FormationGains(fg["c_m"], fg["k_m1"], fg["k_m2"], fg["k_m3"],
+                                                                       fg["band"]))
         follower = FollowerSpec(f["leader"], f["lam_x"], f["lam_y"], f["psi_rel"], f["dz"], gains)
     lim = v["limits"]
-    limits = _wrap(f"{path}.limits", lambda: Limits(math.radians(lim["tilt_max_deg"]), lim["uz_floor"], lim["thrust_min"],
-                                                    lim["thrust_max"], lim["roll_pitch_input_max"], lim["yaw_torque_max"]))
+    tilt = _wrap(f"{path}.limits", lambda: math.radians(finite("tilt_max_deg", lim["tilt_max_deg"])))
+    limits = _wrap(f"{path}.limits", lambda: Limits(tilt, lim["uz_floor"], lim["thrust_min"], lim["thrust_max"],
+                                                    lim["roll_pitch_input_max"], lim["yaw_torque_max"]))
     ref = _reference_from(v["reference"])
     if follower is None and ref is None:
         raise ConfigError(f"{path}.reference", "missing", "a reference table for a vehicle without follower")
@@ -431,7 +442,7 @@ def _build_vehicle(path: str, v: dict[str, Any]) -> VehicleSpec:
         raise ConfigError(f"{path}.reference", ref.name, "no reference for a follower (the formation law gives it)")
     return VehicleSpec(name=name, params=params, model=model, controller=_controller_from(f"{path}.controller",
                                                                                           v["controller"]),
-                       reference=ref, follower=follower, position=tuple(v["position"]), attitude=tuple(v["attitude"]),
-                       velocity=tuple(v["velocity"]), rates=tuple(v["rates"]),
+                       reference=ref, follower=follower, position=v["position"], attitude=v["attitude"],
+                       velocity=v["velocity"], rates=v["rates"],
                        disturbance=_disturbance_from(f"{path}.disturbance", v["disturbance"]), limits=limits,
                        actuator_lag=v["actuator_lag"])

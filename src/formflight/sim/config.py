@@ -151,8 +151,11 @@ class SimConfig:
         return self.t_final / 2 if self.steady_from is None else float(self.steady_from)
 
 
+MAX_ACTUATOR_LAG = 1.0  # s: a motor slower than this is no quadrotor's
+
+
 def _vec3(name: str, v: Sequence[float]) -> tuple[float, float, float]:
-    if np.ndim(v) != 1 or len(v) != 3:
+    if isinstance(v, (str, bytes)) or np.ndim(v) != 1 or len(v) != 3:
         raise ConfigError(name, v, "three numbers")
     return tuple(finite(f"{name}[{i}]", x) for i, x in enumerate(v))  # type: ignore[return-value]
 
@@ -206,7 +209,11 @@ class VehicleSpec:
         for n in ("position", "attitude", "velocity", "rates"):
             object.__setattr__(self, n, _vec3(f"vehicle.{self.name}.{n}", getattr(self, n)))
         object.__setattr__(self, "disturbance", per_channel(self.disturbance))
-        object.__setattr__(self, "actuator_lag", nonnegative(f"vehicle.{self.name}.actuator_lag", self.actuator_lag))
+        lag = nonnegative(f"vehicle.{self.name}.actuator_lag", self.actuator_lag)
+        if lag > MAX_ACTUATOR_LAG:
+            raise ConfigError(f"vehicle.{self.name}.actuator_lag", self.actuator_lag,
+                              f"a time constant >= 0 and <= {MAX_ACTUATOR_LAG:g} s")
+        object.__setattr__(self, "actuator_lag", lag)
         if self.follower is None and self.reference is None:
             raise ConfigError(f"vehicle.{self.name}.reference", None,
                               "a Reference for a vehicle without a leader")

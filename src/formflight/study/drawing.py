@@ -130,6 +130,8 @@ def draw(tasks: Sequence[FigureTask], written: list[Path], jobs: int | None = No
             if isinstance(got, BaseException):
                 raise got
             written.extend(got)
+        if progress is not None:  # (the last figure may have been a worker's)
+            progress(done.value, len(tasks))
     finally:
         for p, receive in procs:
             if p.is_alive():
