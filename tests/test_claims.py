@@ -26,7 +26,6 @@ HOLDING = {
     "E2-leader-converges-2s": "1.14 s (0.01 m band)",
     "E2-followers-converge-5s": "0.91 s for both followers",
     "E2-x-fluctuation-below-0.01": "at most 1.1e-3 m after the disturbance events",
-    "E2-attitude-recovers-0.5s": "at most 0.07 s after the 10 s step",
     "E2-observer-converges-0.5s": "0.12-0.22 s into the 0.1 band",
     "E2-observer-steady-error-0.1": "at most 4.4e-4",
     "E2-formation-within-5s": "offset inside 0.01 m from 3.26 s",
@@ -44,3 +43,14 @@ def test_claim_E2_leader_tracking_within_1s_does_not_hold(verdicts):
     """The leader needs 1.08 s to come within 2% of its initial error: the paper's 1 s does not hold here."""
     c = verdicts["E2-leader-tracks-1s"]
     assert c["verdict"] == "fails" and 1.0 < c["measured"] < 1.2
+
+
+def test_attitude_recovery_holds_against_the_filtered_command_only(verdicts):
+    """Against the filtered command the law tracks, roll and pitch are back inside 0.01 rad within 0.08-0.18 s
+    of the 10 s step; against the raw command of (4) (the paper's phi_d, theta_d, its likely reading) they never
+    are: the raw command carries a 21 Hz limit cycle of about 0.025 rad."""
+    c = verdicts["E2-attitude-recovers-0.5s"]
+    raw, filtered = c["readings"]["raw command"], c["readings"]["filtered command"]
+    assert c["verdict"] == raw["verdict"] == "fails" and filtered["verdict"] == "holds"
+    assert all(x == float("inf") for x in raw["measured"].values())
+    assert max(filtered["measured"].values()) < 0.25

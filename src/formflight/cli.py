@@ -311,9 +311,10 @@ def reproduce(out: Path, sensitivity: bool, figure_formats, force: bool) -> None
     t0 = time.perf_counter()
     with output_target(out, force) as target, announce_compilation(_to_stderr):
         claims, diverged = do(target, sensitivity=sensitivity, log=_to_stderr, force=force)
-    counts = {k: sum(c["verdict"] == k for c in claims) for k in ("holds", "partly", "fails")}
+    counts = {k: sum(c["verdict"] == k for c in claims) for k in ("holds", "partly", "fails", "untestable")}
     click.echo(f"reproduced in {time.perf_counter() - t0:.1f} s: {counts['holds']} claims hold, "
-               f"{counts['partly']} partly, {counts['fails']} fail; report in {out / 'REPORT.md'}")
+               f"{counts['partly']} partly, {counts['fails']} fail, {counts['untestable']} untestable; report in "
+               f"{out / 'REPORT.md'}")
     if diverged:
         sys.exit(1)
 

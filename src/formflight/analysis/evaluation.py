@@ -49,6 +49,30 @@ def measured_formation_error(res: SimResult, vehicle: str) -> np.ndarray | None:
     return lam - np.array([f["lam_x"], f["lam_y"]])
 
 
+def late_window(window: tuple[float, float]) -> tuple[float, float]:
+    """The later half of a steady window: the steady state after the transient's tail.
+
+    An error that decays exponentially is largest at the start of any window; over the paper's
+    5-50 s the formation error's maximum is its value at 5 s. Half the window later the decay is
+    over by many time constants (the formation law's are below a second).
+    """
+    t0, t1 = window
+    return ((t0 + t1) / 2, t1)
+
+
+def _slot_tracking(res: SimResult, vehicle: str, fe: np.ndarray, ok, t: np.ndarray, band: float, rel: float,
+                   window: tuple[float, float]) -> dict[str, Any]:
+    """A follower's position against its slot: ``p_L - R(psi_L) lam_d`` in x-y (on the leader's axes)
+    and the leader's altitude plus ``dz``: ``-(lam - lam_d)`` and ``z_F - z_L - dz``."""
+    cfg = next(v for v in res.config["vehicles"] if v["name"] == vehicle)
+    f = cfg["follower"]
+    dz = res.signal("position", vehicle)[ok, 2] - res.signal("position", f["leader"])[ok, 2] - f.get("dz", 0.0)
+    e = np.column_stack([-fe, dz])
+    out = _tracking(t, e, AXES, band, rel, window)
+    out["convergence_time_all_axes"] = _num(M.convergence_time(t, np.linalg.norm(e, axis=1), band))
+    return out
+
+
 def _tracking(t: np.ndarray, e: np.ndarray, names: tuple[str, ...], band: float, rel: float,
               window: tuple[float, float]) -> dict[str, Any]:
     out: dict[str, Any] = {"convergence_time": {}, "convergence_time_relative": {}, "relative_band": {},
@@ -78,10 +102,14 @@ def vehicle_metrics(res: SimResult, vehicle: str, analysis: dict[str, Any]) -> d
     win = tuple(analysis["steady_window"])
     cwin = tuple(analysis["chatter_window"])
     e_pos, e_att = sig("position_error"), sig("attitude_error")  # each derived once
+    # roll and pitch against the raw command of (4) too (the paper's phi_d, theta_d; the law tracks
+    # their filtered copy, the "attitude" block)
+    e_cmd = sig("attitude")[:, :2] - sig("attitude_command")
     out: dict[str, Any] = {
         "band": band,
         "position": _tracking(t, e_pos, AXES, band, rel, win),
         "attitude": _tracking(t, e_att, ANGLES, band, rel, win),
+        "attitude_command": _tracking(t, e_cmd, ANGLES[:2], band, rel, win),
     }
     ep = np.linalg.norm(e_pos, axis=1)
     mx, rms = M.steady_state_error(t, ep, *win)
@@ -109,12 +137,15 @@ def vehicle_metrics(res: SimResult, vehicle: str, analysis: dict[str, Any]) -> d
     }
     # attitude recovery after each event
     ea = np.linalg.norm(e_att[:, :2], axis=1)
+    ec = np.linalg.norm(e_cmd, axis=1)
     rec = []
     for k, te in enumerate(evs):
         tn = evs[k + 1] if k + 1 < len(evs) else float(t[-1])
         tc = M.convergence_time(t, ea, band, te, tn)
+        tcc = M.convergence_time(t, ec, band, te, tn)
         pos = np.abs(e_pos[(t >= te) & (t <= tn)])
         rec.append({"event_time": te, "attitude_recovery_time": _num(tc - te),
+                    "attitude_recovery_time_command": _num(tcc - te),
                     "position_error_max_after": {a: _num(float(np.max(pos[:, j]))) if pos.size else None
                                                  for j, a in enumerate(AXES)}})
     out["disturbance_response"] = rec
@@ -130,6 +161,10 @@ def vehicle_metrics(res: SimResult, vehicle: str, analysis: dict[str, Any]) -> d
         dist = np.linalg.norm(fe, axis=1)
         out["formation"]["measured"]["convergence_time_norm"] = _num(M.convergence_time(t, dist, band))
         out["formation"]["measured"]["steady_state"]["norm_max"] = _num(M.steady_state_error(t, dist, *win)[0])
+        late = late_window(win)
+        out["formation"]["measured"]["steady_state_late"] = {
+            "window": list(late), "norm_max": _num(M.steady_state_error(t, dist, *late)[0])}
+        out["formation"]["slot"] = _slot_tracking(res, vehicle, fe, ok, t, band, rel, win)
     # inputs: chattering and peaks
     tq = sig("torques")
     u1 = sig("thrust")[:, 0]

@@ -37,6 +37,11 @@ def _plt():
     return plt
 
 
+def prepare() -> None:
+    """Import and configure matplotlib now (a process forked after this inherits it ready)."""
+    _plt()
+
+
 def _thin(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Every k-th sample, at most :data:`MAX_POINTS` (for paths in space, where no extreme in time matters)."""
     step = max(1, len(t) // MAX_POINTS)
@@ -67,7 +72,7 @@ def envelope(t: np.ndarray, y: np.ndarray, bins: int = MAX_POINTS // 2) -> tuple
     return t[idx], y[idx]
 
 
-def _grid_layout(fig, rows: int, cols: int, row_gap: float = 0.45, col_gap: float = 0.9) -> None:
+def _grid_layout(fig, rows: int, cols: int, row_gap: float = 0.45, col_gap: float = 1.0) -> None:
     """Fixed margins and gaps (inches) for a grid of axes with a suptitle.
 
     Room for tick labels and axis labels between the axes; the saved file is cropped to its
@@ -75,7 +80,7 @@ def _grid_layout(fig, rows: int, cols: int, row_gap: float = 0.45, col_gap: floa
     text first, a third of the time a figure takes to draw.
     """
     w, h = fig.get_size_inches()
-    left, right, bottom, top = 0.75, 0.15, 0.5, 0.55
+    left, right, bottom, top = 0.9, 0.15, 0.5, 0.55
     axes_h = (h - bottom - top - row_gap * (rows - 1)) / rows
     axes_w = (w - left - right - col_gap * (cols - 1)) / cols
     fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
@@ -94,15 +99,16 @@ def _no_ticks():
     return NullFormatter()
 
 
-def save(fig, out: Path, name: str, written: list[Path]) -> None:
+def save(fig, out: Path, name: str, written: list[Path], crop: bool = True) -> None:
     """Write ``name.<ext>`` for each of :data:`FORMATS` (PNG at 200 dpi; SVG and PDF are vector).
 
-    The figure is cropped to its contents once (the tight box is measured once for all the
-    formats), and the PNG is compressed at zlib level 1: a third larger than level 6, four
-    times faster to write.
+    The figure is cropped to its contents (the tight box is measured once for all the formats)
+    unless ``crop`` is false, for a figure laid out with :func:`_grid_layout`, whose margins hold
+    its labels already (measuring the box is a fifth of such a figure's time). The PNG is
+    compressed at zlib level 1: a third larger than level 6, four times faster to write.
     """
     out.mkdir(parents=True, exist_ok=True)
-    box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(0.1)
+    box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(0.1) if crop else fig.bbox_inches
     for ext in FORMATS:
         kw = {"dpi": 200, "pil_kwargs": {"compress_level": 1}} if ext == "png" else {}
         p = out / f"{name}.{ext}"
@@ -200,7 +206,7 @@ def derived_channels(series: Series, arrays: list[np.ndarray], comps: list[tuple
                 ax.legend(fontsize=7, ncol=min(5, len(series) + 1), loc="upper right")
     fig.suptitle(title)
     _grid_layout(fig, len(comps), ncol)
-    save(fig, out, name, written)
+    save(fig, out, name, written, crop=False)
 
 
 def observer(series: Series, title: str, out: Path, name: str, written: list[Path]):
@@ -224,7 +230,7 @@ def observer(series: Series, title: str, out: Path, name: str, written: list[Pat
     axes[-1, 1].set_xlabel("t (s)")
     fig.suptitle(title)
     _grid_layout(fig, 6, 2)
-    save(fig, out, name, written)
+    save(fig, out, name, written, crop=False)
 
 
 def inputs(series: Series, title: str, out: Path, name: str, written: list[Path], zoom: tuple[float, float]):

@@ -30,7 +30,7 @@ from ..control.gains import (
     time_scaled,
 )
 from ..core.errors import ConfigError, closest
-from ..core.validation import finite, positive
+from ..core.validation import finite, nonnegative, positive
 from ..model import disturbances as D
 from ..model.observers import ObserverGains
 from ..model.params import Limits, VehicleParams, preset
@@ -183,6 +183,9 @@ SCHEMA = Table({
     "compare": StrList([], "controller kinds to run side by side on the same plant and reference", KINDS,
                        unique=True),
     "baseline_rule": Str("equal-gains", "how the baselines' gains are chosen", RULES),
+    "baseline_bands": Table({k: Num(0.0, f"boundary layer on s of the {k.upper()} baseline (0: as written)", lo=0)
+                             for k in KINDS if k != "nststsm"},
+                            "a boundary layer for a compared baseline: sign(s) becomes s / band inside the band"),
     "sim": _sim,
     "analysis": _analysis,
     "vehicle": TableList(_vehicle, "one [[vehicle]] table per vehicle"),
@@ -201,6 +204,7 @@ class ScenarioFile:
     analysis: dict[str, Any]
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
     source: str = ""
+    baseline_bands: dict[str, float] = field(default_factory=dict)
 
 
 def shipped() -> dict[str, Path]:
@@ -306,7 +310,8 @@ def objects(cfg: dict[str, Any], raw: dict[str, Any] | None = None, source: str 
         if not 0 <= t0 < t1:
             raise ConfigError(f"analysis.{key}", a[key], "[t0, t1] with 0 <= t0 < t1")
     return ScenarioFile(cfg["name"], cfg["description"], scen, cfg["compare"], cfg["baseline_rule"], a,
-                        cfg if raw is None else raw, source)
+                        cfg if raw is None else raw, source,
+                        {k: b for k, b in cfg["baseline_bands"].items() if nonnegative(f"baseline_bands.{k}", b) > 0})
 
 
 def _wrap(prefix: str, make):

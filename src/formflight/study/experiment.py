@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..control.gains import ControllerConfig, ControllerKind, NSTSTSMGains, equal_gain_baseline, scale_gains
+from ..control.gains import Bands, ControllerConfig, ControllerKind, NSTSTSMGains, equal_gain_baseline, scale_gains
 from ..core.errors import ConfigError
 from ..scenarios.files import ScenarioFile
 from ..sim.config import Scenario
@@ -52,8 +52,9 @@ class Study:
     results: dict[str, SimResult] = field(default_factory=dict)
 
 
-def with_kind(s: Scenario, kind: str, factor: float = 1.0) -> Scenario:
-    """The scenario with every vehicle's law replaced by ``kind`` (equal-gains mapping, reaching gains x factor)."""
+def with_kind(s: Scenario, kind: str, factor: float = 1.0, band: float = 0.0) -> Scenario:
+    """The scenario with every vehicle's law replaced by ``kind`` (equal-gains mapping, reaching gains x factor;
+    ``band > 0``: a boundary layer of that width on s, every channel)."""
     vs = []
     for v in s.vehicles:
         c = v.controller
@@ -63,8 +64,9 @@ def with_kind(s: Scenario, kind: str, factor: float = 1.0) -> Scenario:
         g = equal_gain_baseline(kind, c.gains)
         if factor != 1.0:
             g = scale_gains(g, factor)
+        bands = c.bands if band == 0.0 else Bands(e2=c.bands.e2, s=(band,) * 6)
         vs.append(v.replace(controller=ControllerConfig(kind=kind, gains=g, observer=c.observer,
-                                                        use_observer=c.use_observer, bands=c.bands)))
+                                                        use_observer=c.use_observer, bands=bands)))
     return s.replace(vehicles=tuple(vs))
 
 
@@ -76,13 +78,13 @@ def _effort(res: SimResult, rule: str) -> float:
     return float(np.sqrt(np.mean(v**2)))
 
 
-def tune(s: Scenario, kind: str, rule: str, iterations: int = 30) -> tuple[float, str]:
+def tune(s: Scenario, kind: str, rule: str, iterations: int = 30, band: float = 0.0) -> tuple[float, str]:
     """Bisect (on log scale, factors 1/50 to 50) the reaching-gain factor that matches NSTSTSM's effort."""
     short = s.with_sim(t_final=min(TUNE_HORIZON, s.sim.t_final))
     target = _effort(simulate(short), rule)
 
     def effort(f: float) -> float:
-        r = simulate(with_kind(short, kind, f))
+        r = simulate(with_kind(short, kind, f, band))
         return _effort(r, rule) if r.ok else math.inf
 
     lo, hi = math.log(1 / 50), math.log(50)
@@ -112,11 +114,14 @@ def variants(sf: ScenarioFile, rule: str | None = None) -> list[Variant]:
         ControllerKind.parse(kind)
         if kind == "nststsm":
             out.append(Variant(kind, kind, s, rule, 1.0, "paper gains"))
-        elif rule == "equal-gains":
-            out.append(Variant(kind, kind, with_kind(s, kind), rule, 1.0, "equal gains"))
+            continue
+        band = sf.baseline_bands.get(kind, 0.0)
+        layer = f"; boundary layer {band:g} on s" if band else ""
+        if rule == "equal-gains":
+            out.append(Variant(kind, kind, with_kind(s, kind, 1.0, band), rule, 1.0, "equal gains" + layer))
         else:
-            f, note = tune(s, kind, rule)
-            out.append(Variant(kind, kind, with_kind(s, kind, f), rule, f, note))
+            f, note = tune(s, kind, rule, band=band)
+            out.append(Variant(kind, kind, with_kind(s, kind, f, band), rule, f, note + layer))
     return out
 
 

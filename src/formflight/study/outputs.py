@@ -335,6 +335,7 @@ def _formation_errors(followers: F.Series, comps, title: str, out: Path, name: s
 def study_figures(study: Study, sf: ScenarioFile, out: Path, written: list[Path], prefix: str = "",
                   meanwhile: Callable[[], None] | None = None, progress: drawing.Progress | None = None) -> None:
     """Draw the figure set of a run (:func:`figure_tasks`) into ``out``, on every core (:func:`.drawing.draw`)."""
+    F.prepare()  # matplotlib imported once, before the workers are forked (0.4 s each otherwise)
     drawing.draw(figure_tasks(study, sf, out, prefix), written, meanwhile=meanwhile, progress=progress)
 
 

@@ -91,6 +91,8 @@ def reproduce(out: Path, sensitivity: bool = True, log: Callable[[str], None] = 
             dump_json(tmp / "metrics" / f"paper-circle.{rule}.json", doc)
             diverged |= any(not r.ok for r in st.results.values())
         main = e1_studies["equal-gains"]
+        log("experiment 1, TSM as written (no boundary layer) ...")
+        tsm_rows = _tsm_rows(e1, main)
         study_figures(main, e1, tmp / "figures", written, prefix="e1_")
         tabs = T.paper_tables(e1_runs["equal-gains"], "uav")
         T.write(tabs, tmp / "tables", written)
@@ -123,8 +125,8 @@ def reproduce(out: Path, sensitivity: bool = True, log: Callable[[str], None] = 
         bset = {f"vehicle.{n}.controller.bands": "recommended" for n in ("leader", "follower1", "follower2")}
         bset.update({f"vehicle.{n}.follower.gains.band": 1e-3 for n in ("follower1", "follower2")})
         e2b = run_study(load("paper-formation", bset))
-        win1 = tuple(e1.analysis["steady_window"])
-        win2 = (40.0, 50.0)
+        win1 = tuple(e1.analysis["chatter_window"])
+        win2 = tuple(e2.analysis["chatter_window"])
         band_rows = [_chatter_row("E1 as written", main.results["nststsm"], "uav", win1),
                      _chatter_row("E1 with bands", e1b.results["nststsm"], "uav", win1)]
         r2a, r2b = e2_st.results[e2_st.variants[0].label], e2b.results[e2b.variants[0].label]
@@ -161,7 +163,7 @@ def reproduce(out: Path, sensitivity: bool = True, log: Callable[[str], None] = 
                                   else "diverged"])
         # ------------------------------------------------------------ report
         text = _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sens_rows, e2_doc,
-                       time.perf_counter() - t_start)
+                       time.perf_counter() - t_start, (win1, win2), tsm_rows)
         (tmp / "REPORT.md").write_text(text)
     return claims, diverged
 
@@ -188,16 +190,97 @@ def _fmt_g(x: Any) -> str:
     return f"{x:.4g}" if isinstance(x, float) else str(x)
 
 
-def _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sens_rows, e2_doc, seconds) -> str:
+VERDICTS = ("holds", "partly", "fails", "untestable")
+
+
+def _vec(x: Any) -> str:
+    vals = tuple(x) if isinstance(x, (tuple, list)) else (x,)
+    return f"{vals[0]:g}" if len(set(vals)) == 1 else "[" + ", ".join(f"{v:g}" for v in vals) + "]"
+
+
+def _limits_text(lim) -> str:
+    caps = [(n, getattr(lim, a)) for n, a in (("thrust", "thrust_max"), ("|u2|, |u3|", "roll_pitch_input_max"),
+                                              ("|u4|", "yaw_torque_max"))]
+    held = [f"{n} <= {v:g}" for n, v in caps if math.isfinite(v)]
+    return (f"tilt {math.degrees(lim.tilt_max):.0f} deg, uz + g >= {lim.uz_floor:g} m/s^2, "
+            + (", ".join(held) if held else "no thrust or torque limits"))
+
+
+def setup_lines(name: str, sf) -> list[str]:
+    """The setup of one experiment, every figure read from its resolved configuration."""
+    sc = sf.scenario
+    a = sf.analysis
+    lines = []
+    groups: dict[str, list[str]] = {}
+    for v in sc.vehicles:
+        ob = v.controller.observer
+        key = (f"observer (21) kd1 = {_vec(ob.kd1)}, kd2 = {_vec(ob.kd2)}, gamma_d = {ob.gamma:.4g}; "
+               f"{v.controller.kind.value} gains {type(v.controller.gains).__name__}("
+               + ", ".join(f"{k}={_fmt_g(x)}" for k, x in vars(v.controller.gains).items()) + "); "
+               f"bands e2 = {_vec(v.controller.bands.e2)}, s = {_vec(v.controller.bands.s)}; "
+               f"limits: {_limits_text(v.limits)}; actuator lag {v.actuator_lag:g} s")
+        if v.follower is not None:
+            g = v.follower.gains
+            key += (f"; formation (54)-(55) c_m = {_vec(g.c_m)}, k_m1 = {_vec(g.k_m1)}, k_m2 = {_vec(g.k_m2)}, "
+                    f"k_m3 = {_vec(g.k_m3)}, band {g.band:g}")
+        groups.setdefault(key, []).append(v.name)
+    for key, names in groups.items():
+        lines.append(f"- {name}, {', '.join(names)}: {key}.")
+    lines.append(f"- {name}, analysis: convergence band {a['band']:g} m (rad for attitude), relative band "
+                 f"{a['relative_band']:g} of the initial error, observer band {a['observer_band']:g}; steady window "
+                 f"{a['steady_window'][0]:g}-{a['steady_window'][1]:g} s, chattering window "
+                 f"{a['chatter_window'][0]:g}-{a['chatter_window'][1]:g} s.")
+    return lines
+
+
+def e2_rows(e2_doc: dict[str, Any]) -> list[list[Any]]:
+    """Experiment 2's table: per vehicle, position, attitude, observer (after the events) and formation."""
+    def worst(xs, missing):
+        xs = [missing if x is None else x for x in xs]
+        return max(xs) if xs else None
+
+    rows = []
+    for v, m in e2_doc["runs"][0]["vehicles"].items():
+        f = m.get("formation", {}).get("measured", {})
+        evs = m["observer"]["events"]
+        rows.append([v, worst(m["position"]["convergence_time"].values(), math.inf),
+                     m["position"]["steady_state"]["norm_max"],
+                     worst((m["attitude"]["convergence_time"]["phi"], m["attitude"]["convergence_time"]["theta"]),
+                           math.inf),
+                     worst([e["convergence_time"] for e in evs], math.inf),
+                     worst([e["steady_error"] for e in evs], math.nan),
+                     f.get("convergence_time_norm"), f.get("steady_state", {}).get("norm_max")])
+    return rows
+
+
+def _tsm_rows(e1, main) -> list[list[Any]]:
+    """The TSM baseline as written and as compared (with the file's boundary layer), equal gains."""
+    band = e1.baseline_bands.get("tsm", 0.0)
+    if "tsm" not in e1.compare or band == 0.0:
+        return []
+    rows = []
+    bare = run_study(load("paper-circle", {"compare": ["nststsm", "tsm"], "baseline_bands.tsm": 0.0}),
+                     "equal-gains").results["tsm"]
+    for what, res in (("as written (sign)", bare), (f"boundary layer {band:g} on s (compared)", main.results["tsm"])):
+        m = ev.vehicle_metrics(res, "uav", e1.analysis)
+        r = {"label": "tsm", "status": res.status, "vehicles": {"uav": m}}
+        rows.append([what, res.status, C.t_conv(r, "uav"), C.ss_pos(r, "uav"),
+                     m["chattering"]["roll_torque"]["peak_to_peak"]])
+    return rows
+
+
+def _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sens_rows, e2_doc, seconds,
+            windows, tsm_rows) -> str:
     s1 = e1.scenario
     sim = s1.sim
     p = s1.vehicles[0].params
-    counts = {k: sum(c["verdict"] == k for c in claims) for k in ("holds", "partly", "fails")}
+    counts = {k: sum(c["verdict"] == k for c in claims) for k in VERDICTS}
     out = ["# Reproduction report: Dou et al., Sci Rep 15, 24039 (2025)\n",
            f"Generated by formflight {__version__} (`formflight reproduce`) on Python {platform.python_version()}, "
            f"{seconds:.0f} s on this machine. Every figure below was measured by this run; nothing is copied from "
            f"the paper.\n",
-           f"**Verdicts: {counts['holds']} claims hold, {counts['partly']} hold partly, {counts['fails']} fail.**\n",
+           f"**Verdicts: {counts['holds']} claims hold, {counts['partly']} hold partly, {counts['fails']} fail, "
+           f"{counts['untestable']} cannot be tested here.**\n",
            "## Setup\n",
            f"- Plant: Table 1, m = {p.mass} kg, g = {p.gravity}, l = {p.arm_length} m, I = {p.inertia} kg m^2, "
            f"kd = {p.drag_translational}, ktau = {p.drag_rotational}.",
@@ -205,19 +288,25 @@ def _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sen
            f"{sim.control_every} step(s) ({sim.control_period:g} s), outputs held between updates.",
            f"- Command filter: {sim.command_filter.kind.value}, wn = {sim.command_filter.wn:g} rad/s, "
            f"zeta = {sim.command_filter.zeta:g}; formation output filter wn = {sim.command_filter.formation_wn:g} rad/s.",
-           f"- Limits: tilt {math.degrees(s1.vehicles[0].limits.tilt_max):.0f} deg, uz + g >= "
-           f"{s1.vehicles[0].limits.uz_floor:g} m/s^2, no thrust or torque limits (the paper has none).",
-           "- Observer (21): kd1 = 4, kd2 = 200, gamma_d = 5/7 on all channels. Formation (54)-(55): c_m = 1, "
-           "k_m1 = 2, k_m2 = 0.1, k_m3 = 0.01.",
-           "- Laws as written (no boundary bands) unless a table says otherwise.",
-           "- Convergence time: first time after which the error stays inside 0.01 m (0.01 rad for attitude); "
-           "steady-state error: max over the steady window (10-20 s in experiment 1, 5-50 s in experiment 2).\n",
+           *setup_lines("Experiment 1", e1), *setup_lines("Experiment 2", e2),
+           "- Convergence time: first time after which the error stays inside the band; steady-state error: max "
+           "over the steady window. Where a figure reads two ways (attitude against the raw or the filtered command, "
+           "followers against their reference or their slot, the formation error over the window or its later "
+           "half), claims.json keeps both under `readings`, the paper's likely reading first.\n",
            "### Gains of experiment 1 under each baseline rule\n", _gains_lines(e1_studies),
+           *(["\n### The TSM baseline\n",
+              "The traditional TSM with a sign reaching law does not fly in this cascade; the comparisons use it "
+              "with a boundary layer, the smallest of a grid with which it converges (see the scenario file).\n",
+              _table(["TSM", "status", "position conv. (s)", "position steady (m)", "roll torque p-p (N m)"],
+                     tsm_rows)] if tsm_rows else []),
            "\n### Choices where the paper is silent or inconsistent (as implemented)\n",
            "| where | choice |\n|---|---|\n" + "\n".join(f"| {a} | {b} |" for a, b in CHOICES) + "\n",
            "## Claims\n",
            "Comparative claims of experiment 1 are evaluated under all three baseline rules: *holds* = under every "
-           "rule, *partly* = under some, *fails* = under none. The measured value shown is the equal-gains one.\n",
+           "rule, *partly* = under some, *fails* = tested and held under none, *untestable* = no rule could test it. "
+           "Under a rule where a baseline does not fly (diverged, or never inside the band) the comparison is "
+           "untestable: a claim never holds because a baseline failed. The measured value shown is the "
+           "equal-gains one.\n",
            "| id | claim | measured | threshold | verdict | why |\n|---|---|---|---|---|---|"]
     for c in claims:
         out.append(f"| {c['id']} | {c['claim']} | {_f(c['measured'])} | {c['threshold']} | **{c['verdict']}** | "
@@ -247,16 +336,7 @@ def _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sen
     out.append("![observer](figures/e1d_observer.png)\n\n*Observer estimates against the true disturbance "
                "(experiment 1, constant 0.5).*\n")
     out.append("## Experiment 2: formation under Table 6\n")
-    rows = []
-    for v, m in e2_doc["runs"][0]["vehicles"].items():
-        f = m.get("formation", {}).get("measured", {})
-        rows.append([v, max((x if x is not None else math.inf) for x in m["position"]["convergence_time"].values()),
-                     m["position"]["steady_state"]["norm_max"],
-                     max((x if x is not None else math.inf) for x in
-                         (m["attitude"]["convergence_time"]["phi"], m["attitude"]["convergence_time"]["theta"])),
-                     max((e["convergence_time"] or math.inf) for e in m["observer"]["events"]),
-                     max((e["steady_error"] or 0.0) for e in m["observer"]["events"]),
-                     f.get("convergence_time_norm"), f.get("steady_state", {}).get("norm_max")])
+    rows = e2_rows(e2_doc)
     out.append(_table(["vehicle", "position conv. (s)", "position steady (m)", "roll/pitch conv. (s)",
                        "observer conv. after event (s)", "observer steady error", "formation conv. (s)",
                        "formation steady (m)"], rows))
@@ -268,8 +348,9 @@ def _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sen
                       ("e2_observer", "Figs 19-20: observer estimates and errors"), ("e2_inputs", "Thrust and torques")):
         out.append(f"![{cap}](figures/{name}.png)\n\n*{cap}.*\n")
     out.append("## Chattering: the laws as written against boundary bands\n")
-    out.append("Bands: 1e-3 on e2, 1e-4 on s for every channel, 1e-3 on s_m (equations.md). Window: 10-20 s "
-               "(E1), 40-50 s (E2).\n")
+    b = e1.scenario.vehicles[0].controller.bands.recommended()
+    out.append(f"Bands: {_vec(b.e2)} on e2, {_vec(b.s)} on s for every channel, 1e-3 on s_m (equations.md). "
+               f"Window: {windows[0][0]:g}-{windows[0][1]:g} s (E1), {windows[1][0]:g}-{windows[1][1]:g} s (E2).\n")
     out.append(_table(["run", "vehicle", "u2 peak-to-peak (N)", "roll torque p-p (N m)", "roll torque sign changes/s",
                        "position error max (m)", "roll/pitch error max (rad)"], band_rows))
     if sens_rows:
@@ -280,11 +361,42 @@ def _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sen
                            "time saved vs STSM", "steady ratio vs FNTSM", "E2 slowest follower conv. (s)",
                            "E2 slowest observer (s)", "E2 formation steady (m)", "status"], sens_rows))
     out.append("## Reading the verdicts\n")
-    out.append("- The NSTSTSM law as written settles into a limit cycle (the non-Lipschitz terms against the attitude "
-               "loop's lag): its torques swing by hundreds of newton-metres where a few are needed. The paper's "
-               "accuracy figures hold anyway; its claim of reduced chattering does not, unless bands are added.\n"
-               "- The comparative claims depend on how the baselines are tuned, which the paper does not say; the "
-               "table above shows each rule.\n- TSM with a pure sign reaching law chatters at the step rate and "
-               "loses altitude control in this cascade: the thrust sized for a tilt the attitude loop cannot follow "
-               "lifts a nearly level vehicle.\n")
+    out.extend(_readings_of_verdicts(claims, band_rows, e1_studies))
     return "\n".join(out) + "\n"
+
+
+def _readings_of_verdicts(claims: list[dict], band_rows: list[list[Any]], e1_studies) -> list[str]:
+    """The closing paragraphs, each sentence from the claims and tables above."""
+    by = {c["id"]: c for c in claims}
+    lines = []
+    ch = by["E1-chattering-reduced"]
+    m = ch["measured"]
+    if m:
+        lines.append(f"- Chattering ({ch['threshold']}, equal gains): NSTSTSM's roll torque swings "
+                     f"{m['nststsm']['roll_torque']['peak_to_peak']:.3g} N m peak to peak and changes sign "
+                     f"{m['nststsm']['roll_torque']['sign_changes_per_s']:.3g} times a second, STSM's "
+                     f"{m['stsm']['roll_torque']['peak_to_peak']:.3g} N m and "
+                     f"{m['stsm']['roll_torque']['sign_changes_per_s']:.3g}/s, FNTSM's "
+                     f"{m['fntsm']['roll_torque']['peak_to_peak']:.3g} N m and "
+                     f"{m['fntsm']['roll_torque']['sign_changes_per_s']:.3g}/s: the claim of reduced chattering "
+                     f"**{ch['verdict']}** over the three rules ({ch['why']}).")
+    written = next((r for r in band_rows if r[0] == "E1 as written"), None)
+    banded = next((r for r in band_rows if r[0] == "E1 with bands"), None)
+    if written and banded:
+        lines.append(f"- With boundary bands NSTSTSM's roll torque swings {banded[3]:.3g} N m peak to peak instead of "
+                     f"{written[3]:.3g}, and its steady position error is {banded[5]:.3g} m instead of "
+                     f"{written[5]:.3g} (experiment 1).")
+    tsm = [by["abstract-faster-than-TSM-20pct"], by["abstract-steady-error-50pct-below-TSM"]]
+    grounded = {r: d["untestable"] for r, d in tsm[0]["by_rule"].items() if d["holds"] is None}
+    if grounded:
+        lines.append("- The traditional TSM does not fly under " + ", ".join(f"{r} ({w})" for r, w in grounded.items())
+                     + f": the two claims against it are {tsm[0]['verdict']} and {tsm[1]['verdict']}, from the "
+                     "rules where it does.")
+    notes = {r: st.variants for r, st in e1_studies.items()}
+    spread = {c["id"]: {r: d["holds"] for r, d in c["by_rule"].items()} for c in claims if "by_rule" in c}
+    mixed = [cid for cid, d in spread.items() if len({x for x in d.values() if x is not None}) > 1]
+    if mixed:
+        lines.append(f"- The paper does not say how its baselines were tuned; {len(mixed)} of the comparative claims "
+                     f"({', '.join(mixed)}) change verdict between the rules ({', '.join(notes)}), so each is shown "
+                     "under every rule.")
+    return [ln + "\n" for ln in lines]
