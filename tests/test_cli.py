@@ -42,6 +42,14 @@ def test_run_shipped_scenario(tmp_path, name):
     if name.startswith("paper-circle"):
         assert (out / "tables" / "table2_position_convergence.md").exists()
         assert {r["label"] for r in doc["runs"]} == {"nststsm", "stsm", "fntsm", "tsm"}
+    # the figures written are those of the run: the same scenario simulated here gives the same metrics
+    from formflight.scenarios.files import load
+    from formflight.study.experiment import run_study
+    from formflight.study.outputs import study_metrics
+
+    sf = load(name, {"sim.t_final": 2.0, "sim.dt": 1e-3})
+    want = json.loads(json.dumps(study_metrics(run_study(sf), sf)["runs"]))
+    assert doc["runs"] == want
 
 
 def test_run_without_figures_with_mat(tmp_path):

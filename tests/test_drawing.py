@@ -83,6 +83,37 @@ def test_a_worker_that_dies_is_an_error_naming_its_exit_status():
     assert multiprocessing.active_children() == []
 
 
+class _Stop(BaseException):
+    pass
+
+
+def _raise_stop(signum, frame):
+    raise _Stop
+
+
+@needs_fork
+def test_a_signal_while_a_worker_is_forked_stops_that_worker_too(monkeypatch):
+    """A signal that lands just after a fork (found by the signal test of a whole run: once in a few dozen,
+    the new worker was not yet on the list of those to stop, drew on into the removed staging folder and
+    made it again). It is held back until the worker is on the list, then stops every worker."""
+    from multiprocessing.context import ForkProcess
+
+    real_start = ForkProcess.start
+
+    def start_then_signal(self):
+        real_start(self)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(ForkProcess, "start", start_then_signal)
+    old = signal.signal(signal.SIGTERM, _raise_stop)
+    try:
+        with pytest.raises(_Stop):
+            drawing.draw([_slow] * 6, [], jobs=2)
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    assert multiprocessing.active_children() == []
+
+
 def test_progress_counts_every_figure_once():
     seen: list[tuple[int, int]] = []
     drawing.draw([lambda w: None] * 5, [], jobs=1, progress=lambda k, n: seen.append((k, n)))

@@ -18,11 +18,12 @@ def conv_times(res, band=0.01):
 
 
 def test_claim_e1_converges_within_1p2s(e1_nststsm):
-    """Paper: NSTSTSM converges within 1.2 s; y and z errors stay within 0.01 m from 1.2 s on (dt = 1e-3)."""
+    """Paper: NSTSTSM converges within 1.2 s; x, y and z errors stay within 0.01 m from 1.2 s on (dt = 1e-3;
+    x is the last axis in, at 1.1 s)."""
     e = e1_nststsm.signal("position_error", 0)
     t = e1_nststsm.time
     assert e1_nststsm.ok
-    assert np.max(np.abs(e[t >= 1.2, 1:3])) <= 0.01
+    assert np.max(np.abs(e[t >= 1.2, :])) <= 0.01
 
 
 def test_claim_e1_steady_error_below_3e4(e1_nststsm):
@@ -39,12 +40,24 @@ def test_halving_the_step_keeps_convergence_times(e1_nststsm):
         assert abs(a - b) < 0.05 * a
 
 
-@pytest.mark.parametrize("kind", ["nststsm", "stsm", "fntsm", "tsm"])
-def test_every_controller_completes_experiment_1(kind):
-    """Each law flies the 20 s circle without divergence (status ok, all states finite)."""
-    res = ff.simulate(circle_scenario(kind))
+@pytest.mark.parametrize("kind, layer", [("nststsm", 0.0), ("stsm", 0.0), ("fntsm", 0.0), ("tsm", 0.1)])
+def test_every_controller_flies_experiment_1(kind, layer):
+    """Each law (TSM with the scenario files' boundary layer of 0.1 on s) flies the 20 s circle: no divergence,
+    and every axis inside 0.01 m from 2 s on (each converges by 1.2 s at dt = 1e-3)."""
+    bands = ff.Bands(s=(layer,) * 6) if layer else ff.Bands()
+    res = ff.simulate(circle_scenario(kind, bands=bands))
     assert res.ok, res.message
-    assert np.all(np.isfinite(res.state))
+    e = res.signal("position_error", 0)
+    assert np.max(np.abs(e[res.time >= 2.0])) <= 0.01, kind
+
+
+def test_tsm_as_written_loses_altitude():
+    """TSM with a pure sign reaching law: chattering at the step rate, the thrust sized for tilts the attitude
+    loop cannot follow lifts the vehicle: its z error never settles (2.9 m at 20 s here, dt = 1e-3; 31.9 m at
+    the report's 5e-4, the switching being faster). Why the compared TSM has a boundary layer."""
+    res = ff.simulate(circle_scenario("tsm"))
+    assert res.ok
+    assert abs(res.signal("position_error", 0)[-1, 2]) > 1.0
 
 
 def test_batched_equals_looped():

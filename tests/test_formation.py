@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -71,6 +72,17 @@ def test_paper_triangle_geometry():
     """Leader at the origin (psi = 0), desired (1, 1) and (-1, 1) put followers at (-1, -1) and (1, -1)."""
     assert relative_position(0, 0, 0, -1, -1) == (1.0, 1.0)
     assert relative_position(0, 0, 0, 1, -1) == (-1.0, 1.0)
+
+
+@pytest.mark.parametrize("psi", [0.3, np.pi / 2, -2.0])
+def test_eq7_is_the_offset_on_the_leaders_axes(psi):
+    """A follower placed at leader - lam_x * forward - lam_y * left (the leader's axes drawn by hand: forward
+    (cos psi, sin psi), left (-sin psi, cos psi)) has (7) = (lam_x, lam_y), at any heading (1e-12)."""
+    lead = np.array([1.5, -2.0])
+    forward, left = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
+    for lam in ((1.0, 1.0), (-1.0, 1.0), (0.3, -2.5)):
+        fol = lead - lam[0] * forward - lam[1] * left
+        np.testing.assert_allclose(relative_position(lead[0], lead[1], psi, fol[0], fol[1]), lam, atol=1e-12)
 
 
 def test_measured_formation_error_matches_eq7(e2_result):

@@ -93,9 +93,12 @@ def test_observer_rates_are_eq21(e, d):
 
 
 def test_kernel_plant_rows_equal_plant_rhs():
-    """The kernel's plant rows (precomputed ratios, shared trig) equal the reference plant (1)-(2), 1e-12."""
+    """The kernel's plant rows (precomputed ratios, shared trig) equal the reference plant (1)-(2), 1e-12, with
+    the plant's parameters, not the controller's model (mass 2.3 kg and inertia 1.4 against the model's 2.0 and
+    1.25: a swap of the two fails this)."""
     s = circle_scenario()
-    s = s.replace(vehicles=(s.vehicles[0].replace(params=ff.PAPER.replace(mass=2.3)),))
+    plant = ff.PAPER.replace(mass=2.3, inertia=(1.4, 1.3, 2.7))
+    s = s.replace(vehicles=(s.vehicles[0].replace(params=plant, model=ff.PAPER),))
     p = pack([s])
     rng = np.random.default_rng(7)
     for _ in range(20):
@@ -109,5 +112,5 @@ def test_kernel_plant_rows_equal_plant_rhs():
         dc[0] = rng.normal(size=6)
         dx = np.zeros_like(x)
         vehicle_derivative(0, x, inputs, dc, rc, held, dx, np.empty(L.NWK))
-        want = plant_rhs(x[0, :12], held[0, :4], dc[0], ff.PAPER.replace(mass=2.3))
+        want = plant_rhs(x[0, :12], held[0, :4], dc[0], plant)
         np.testing.assert_allclose(dx[0, :12], want, rtol=1e-12, atol=1e-12)

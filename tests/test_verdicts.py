@@ -144,3 +144,15 @@ def test_each_compared_law_is_one_variant_and_nststsm_keeps_the_papers_gains(rul
     tsm = vs[3].scenario.vehicles[0].controller
     assert tsm.bands.s == (0.1,) * 6 and "boundary layer 0.1" in vs[3].note
     assert vs[1].scenario.vehicles[0].controller.bands.s == (0.0,) * 6  # the others as written
+
+
+def test_the_limited_vehicle_has_the_actuators_four_rotors_give():
+    """Thrust-to-weight 2 on Table 1's 2 kg: 39.2 N in all, 9.8 N a rotor; |u2|, |u3| <= one rotor (a torque of
+    1.96 N m on the 0.2 m arm); |u4| <= two rotors times the drag-to-thrust ratio 0.016 m (1e-12)."""
+    lim = report.actuator_limits(scenario_file.load("paper-formation"))
+    for v in ("leader", "follower1", "follower2"):
+        assert lim[f"vehicle.{v}.limits.thrust_max"] == pytest.approx(39.2, abs=1e-12)
+        assert lim[f"vehicle.{v}.limits.roll_pitch_input_max"] == pytest.approx(9.8, abs=1e-12)
+        assert lim[f"vehicle.{v}.limits.yaw_torque_max"] == pytest.approx(2 * 0.016 * 9.8, abs=1e-12)
+    sf = scenario_file.load("paper-circle", report.actuator_limits(scenario_file.load("paper-circle")))
+    assert sf.scenario.vehicles[0].limits.thrust_max == pytest.approx(39.2, abs=1e-12)

@@ -128,6 +128,12 @@ def _reading_text(f: dict[str, Any], fmt) -> str:
 def evaluate(e1_by_rule: dict[str, list[dict[str, Any]]], e2: list[dict[str, Any]], main_rule: str = "equal-gains",
              e1_vehicle: str = "uav") -> list[dict[str, Any]]:
     """Every listed claim of the paper (abstract and experiments) with its verdict."""
+    return evaluate_e1(e1_by_rule, main_rule, e1_vehicle) + evaluate_e2(e2)
+
+
+def evaluate_e1(e1_by_rule: dict[str, list[dict[str, Any]]], main_rule: str = "equal-gains",
+                e1_vehicle: str = "uav") -> list[dict[str, Any]]:
+    """The claims of experiment 1 (and the abstract's about it), from its run metrics under each rule."""
     e1 = {rule: _runs(r) for rule, r in e1_by_rule.items()}
     main = e1[main_rule]
     v = e1_vehicle
@@ -182,8 +188,12 @@ def evaluate(e1_by_rule: dict[str, list[dict[str, Any]]], e2: list[dict[str, Any
     out.append(_attitude_not_faster(e1, v, main_rule))
     out.append(_attitude_smaller(e1, v, main_rule))
     out.append(_chattering(e1, v, main_rule))
+    return out
 
-    # ---------------------------------------------------------------- experiment 2
+
+def evaluate_e2(e2: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The claims of experiment 2 (and the abstract's about the formation), from its run metrics."""
+    out = []
     r2 = _runs(e2)
     run = next(iter(r2.values()))
     vehicles = list(run["vehicles"])

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from ..model.formation import to_body_frame
 from ..sim.result import SimResult
 from . import metrics as M
 
@@ -43,9 +44,7 @@ def measured_formation_error(res: SimResult, vehicle: str) -> np.ndarray | None:
     pl = res.signal("position", f["leader"])
     psi = res.signal("attitude", f["leader"])[:, 2]
     pf = res.signal("position", vehicle)
-    dx, dy = pl[:, 0] - pf[:, 0], pl[:, 1] - pf[:, 1]
-    c, s = np.cos(psi), np.sin(psi)
-    lam = np.column_stack([dx * c + dy * s, -dx * s + dy * c])  # eq (7), as relative_position()
+    lam = np.column_stack(to_body_frame(pl[:, 0] - pf[:, 0], pl[:, 1] - pf[:, 1], np.cos(psi), np.sin(psi)))  # (7)
     return lam - np.array([f["lam_x"], f["lam_y"]])
 
 

@@ -107,7 +107,7 @@ def save(fig, out: Path, name: str, written: list[Path], crop: bool = True) -> N
     its labels already (measuring the box is a fifth of such a figure's time). The PNG is
     compressed at zlib level 1: a third larger than level 6, four times faster to write.
     """
-    out.mkdir(parents=True, exist_ok=True)
+    out.mkdir(exist_ok=True)  # (not its parents: a staging folder removed meanwhile is not made again)
     box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(0.1) if crop else fig.bbox_inches
     for ext in FORMATS:
         kw = {"dpi": 200, "pil_kwargs": {"compress_level": 1}} if ext == "png" else {}

@@ -35,6 +35,9 @@ def _can_fork() -> bool:
 
 
 Progress = Callable[[int, int], None]  # (figures drawn, figures in all)
+#: Held back while a worker is forked: one arriving then is delivered once the worker is on the list
+#: of those to stop (else it would go on drawing into a staging folder already removed, and make it again).
+STOPPING = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
 
 
 def _take(tasks: Sequence[FigureTask], counter, done, written: list[Path], progress: Progress | None = None) -> None:
@@ -57,6 +60,7 @@ def _worker(tasks: Sequence[FigureTask], counter, done, conn) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for s in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(s, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOPPING)  # (forked with them held back)
     written: list[Path] = []
     try:
         _take(tasks, counter, done, written)
@@ -112,9 +116,13 @@ def draw(tasks: Sequence[FigureTask], written: list[Path], jobs: int | None = No
         for _ in range(n - 1):
             receive, send = ctx.Pipe(duplex=False)
             p = ctx.Process(target=_worker, args=(tasks, counter, done, send), daemon=True)
-            p.start()
+            held = signal.pthread_sigmask(signal.SIG_BLOCK, STOPPING)
+            try:
+                p.start()
+                procs.append((p, receive))
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, held)
             send.close()
-            procs.append((p, receive))
         if meanwhile is not None:
             meanwhile()
         _take(tasks, counter, done, written, progress)

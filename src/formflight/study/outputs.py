@@ -336,6 +336,7 @@ def study_figures(study: Study, sf: ScenarioFile, out: Path, written: list[Path]
                   meanwhile: Callable[[], None] | None = None, progress: drawing.Progress | None = None) -> None:
     """Draw the figure set of a run (:func:`figure_tasks`) into ``out``, on every core (:func:`.drawing.draw`)."""
     F.prepare()  # matplotlib imported once, before the workers are forked (0.4 s each otherwise)
+    out.mkdir(parents=True, exist_ok=True)
     drawing.draw(figure_tasks(study, sf, out, prefix), written, meanwhile=meanwhile, progress=progress)
 
 

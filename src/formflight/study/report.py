@@ -21,6 +21,27 @@ from .experiment import run_study
 from .outputs import dump_json, staging, study_figures, study_metrics
 
 RULES = ("equal-gains", "equal-peak", "equal-rms")
+
+# A vehicle of Table 1's mass with the actuators four rotors give it (box limits on each channel):
+# thrust at most twice hover (a thrust-to-weight ratio of 2, usual for a 2 kg multirotor), so each
+# rotor gives at most F = m g / 2; |u2|, |u3| at most F (one rotor full, its opposite off: a torque
+# of l F = 1.96 N m on Table 1's 0.2 m arm); |u4| at most 2 kappa F with an assumed propeller
+# drag-to-thrust ratio kappa = 0.016 m (two rotors full). The rotor-level mixer with a stated
+# priority (roll and pitch first) is the next step (the issue on flying for real).
+THRUST_TO_WEIGHT = 2.0
+DRAG_TO_THRUST_M = 0.016
+
+
+def actuator_limits(sf) -> dict[str, float]:
+    """``--set`` overrides that give every vehicle of a scenario file the limits above."""
+    out = {}
+    for v in sf.scenario.vehicles:
+        hover = v.params.mass * v.params.gravity
+        rotor = THRUST_TO_WEIGHT * hover / 4
+        out |= {f"vehicle.{v.name}.limits.thrust_max": THRUST_TO_WEIGHT * hover,
+                f"vehicle.{v.name}.limits.roll_pitch_input_max": rotor,
+                f"vehicle.{v.name}.limits.yaw_torque_max": 2 * DRAG_TO_THRUST_M * rotor}
+    return out
 SENS_DT = (1e-3, 5e-4, 2.5e-4)
 SENS_WN = (50.0, 100.0, 200.0)
 
@@ -139,6 +160,20 @@ def reproduce(out: Path, sensitivity: bool = True, log: Callable[[str], None] = 
         # ------------------------------------------------------------ claims
         claims = C.evaluate(e1_runs, e2_doc["runs"])
         dump_json(tmp / "claims.json", claims)
+        # ------------------------------------------------------------ with the actuators a vehicle has
+        log("both experiments with actuator limits ...")
+        e1l = load("paper-circle", actuator_limits(e1))
+        e1l_runs = {}
+        for rule in RULES:
+            st = run_study(e1l, rule)
+            e1l_runs[rule] = study_metrics(st, e1l)["runs"]
+        e2l = load("paper-formation", actuator_limits(e2))
+        e2l_doc = study_metrics(run_study(e2l), e2l)
+        dump_json(tmp / "metrics" / "paper-circle.limited.json", {"runs": e1l_runs})
+        dump_json(tmp / "metrics" / "paper-formation.limited.json", e2l_doc)
+        claims_limited = C.evaluate(e1l_runs, e2l_doc["runs"])
+        dump_json(tmp / "claims.limited.json", claims_limited)
+        limited = (e1l, e2l, claims_limited, e1l_runs, e2l_doc)
         # ------------------------------------------------------------ sensitivity
         sens_rows: list[list[Any]] = []
         if sensitivity:
@@ -163,7 +198,7 @@ def reproduce(out: Path, sensitivity: bool = True, log: Callable[[str], None] = 
                                   else "diverged"])
         # ------------------------------------------------------------ report
         text = _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sens_rows, e2_doc,
-                       time.perf_counter() - t_start, (win1, win2), tsm_rows)
+                       time.perf_counter() - t_start, (win1, win2), tsm_rows, limited)
         (tmp / "REPORT.md").write_text(text)
     return claims, diverged
 
@@ -270,7 +305,7 @@ def _tsm_rows(e1, main) -> list[list[Any]]:
 
 
 def _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sens_rows, e2_doc, seconds,
-            windows, tsm_rows) -> str:
+            windows, tsm_rows, limited) -> str:
     s1 = e1.scenario
     sim = s1.sim
     p = s1.vehicles[0].params
@@ -347,6 +382,7 @@ def _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sen
                       ("e2_attitude_tracking", "Fig. 17: attitude"), ("e2_attitude_errors", "Fig. 18: attitude errors"),
                       ("e2_observer", "Figs 19-20: observer estimates and errors"), ("e2_inputs", "Thrust and torques")):
         out.append(f"![{cap}](figures/{name}.png)\n\n*{cap}.*\n")
+    out.extend(_limited_section(claims, limited))
     out.append("## Chattering: the laws as written against boundary bands\n")
     b = e1.scenario.vehicles[0].controller.bands.recommended()
     out.append(f"Bands: {_vec(b.e2)} on e2, {_vec(b.s)} on s for every channel, 1e-3 on s_m (equations.md). "
@@ -400,3 +436,42 @@ def _readings_of_verdicts(claims: list[dict], band_rows: list[list[Any]], e1_stu
                      f"({', '.join(mixed)}) change verdict between the rules ({', '.join(notes)}), so each is shown "
                      "under every rule.")
     return [ln + "\n" for ln in lines]
+
+
+def _limited_section(claims: list[dict], limited) -> list[str]:
+    """Each claim with unlimited actuators beside the same claim with the limits of :func:`actuator_limits`."""
+    e1l, e2l, claims_limited, e1l_runs, e2l_doc = limited
+    lim1, lim2 = e1l.scenario.vehicles[0].limits, e2l.scenario.vehicles[0].limits
+    out = ["## With the actuators a vehicle has\n",
+           f"Both experiments again, every vehicle limited as a {e1l.scenario.vehicles[0].params.mass:g} kg "
+           f"quadrotor with four rotors of {lim1.roll_pitch_input_max:.3g} N each (thrust-to-weight "
+           f"{THRUST_TO_WEIGHT:g}): thrust <= {lim1.thrust_max:.3g} N, |u2|, |u3| <= {lim1.roll_pitch_input_max:.3g} N "
+           f"(roll and pitch torque <= {lim1.roll_pitch_input_max * e1l.scenario.vehicles[0].params.arm_length:.3g} "
+           f"N m on the {e1l.scenario.vehicles[0].params.arm_length:g} m arm), |u4| <= {lim1.yaw_torque_max:.3g} N m "
+           f"(an assumed drag-to-thrust ratio of {DRAG_TO_THRUST_M:g} m); experiment 2 the same "
+           f"(thrust <= {lim2.thrust_max:.3g} N). Each channel is clipped on its own (box limits); no rotor "
+           "mixer yet. Files: claims.limited.json, metrics/*.limited.json.\n"]
+    status = [f"{r['label']} ({rule}): {r['message']}" for rule, runs in e1l_runs.items() for r in runs
+              if r["status"] != "ok"]
+    status += [f"experiment 2: {r['message']}" for r in e2l_doc["runs"] if r["status"] != "ok"]
+    if status:
+        out.append("Runs that diverged with the limits: " + "; ".join(status) + ".\n")
+    peaks = []
+    for name, runs in (("experiment 1, NSTSTSM", [r for r in e1l_runs["equal-gains"] if r["label"] == "nststsm"]),
+                       ("experiment 2", e2l_doc["runs"])):
+        for r in runs:
+            for v, m in r["vehicles"].items():
+                peaks.append([f"{name}, {v}", m["peak"]["thrust"], m["peak"]["roll_torque"],
+                              C.t_conv(r, v), C.ss_pos(r, v)])
+    out.append(_table(["run (limited)", "peak thrust (N)", "peak roll torque (N m)", "position conv. (s)",
+                       "position steady (m)"], peaks))
+    p = e1l.scenario.vehicles[0].params
+    out.append(f"With Table 1's inertia (Ix = {p.inertia[0]:g} kg m^2) that roll torque is an angular acceleration of "
+               f"at most {lim1.roll_pitch_input_max * p.arm_length / p.inertia[0]:.3g} rad/s^2, where the law as "
+               "written asks for thousands of N m in the first tenth of a second.\n")
+    lim = {c["id"]: c for c in claims_limited}
+    rows = [[c["id"], c["verdict"], lim[c["id"]]["verdict"], _f(lim[c["id"]]["measured"])] for c in claims]
+    moved = sum(r[1] != r[2] for r in rows)
+    out.append(f"{moved} of {len(rows)} verdicts move with the limits.\n")
+    out.append(_table(["claim", "unlimited", "limited", "measured, limited"], rows))
+    return out
