@@ -20,6 +20,7 @@ _PALETTE = ["#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
 LABELS = {"nststsm": "NSTSTSM", "stsm": "STSM", "fntsm": "FNTSM", "tsm": "TSM"}
 MAX_POINTS = 4000
 FORMATS = ["png", "svg"]  # what save() writes; the CLI's --figure-format sets it
+PNG_DPI = 150  # 1050 x 1200 pixels for a 7 x 8 inch figure: sharp on a screen; SVG or PDF for print
 
 
 def color(name: str, k: int = 0) -> str:
@@ -100,7 +101,7 @@ def _no_ticks():
 
 
 def save(fig, out: Path, name: str, written: list[Path], crop: bool = True) -> None:
-    """Write ``name.<ext>`` for each of :data:`FORMATS` (PNG at 200 dpi; SVG and PDF are vector).
+    """Write ``name.<ext>`` for each of :data:`FORMATS` (PNG at :data:`PNG_DPI`; SVG and PDF are vector).
 
     The figure is cropped to its contents (the tight box is measured once for all the formats)
     unless ``crop`` is false, for a figure laid out with :func:`_grid_layout`, whose margins hold
@@ -110,7 +111,7 @@ def save(fig, out: Path, name: str, written: list[Path], crop: bool = True) -> N
     out.mkdir(exist_ok=True)  # (not its parents: a staging folder removed meanwhile is not made again)
     box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(0.1) if crop else fig.bbox_inches
     for ext in FORMATS:
-        kw = {"dpi": 200, "pil_kwargs": {"compress_level": 1}} if ext == "png" else {}
+        kw = {"dpi": PNG_DPI, "pil_kwargs": {"compress_level": 1}} if ext == "png" else {}
         p = out / f"{name}.{ext}"
         fig.savefig(p, bbox_inches=box, **kw)
         written.append(p)
