@@ -299,6 +299,8 @@ def bench_cold_start() -> dict:
         # with the figures: as many calls, alternated with none (the difference of medians is the figure)
         with_fig = spread([_cli(["run", "paper-formation", "--out", f"{tmp}/c{k}"], env, py)
                            for k in range(WARM_CALLS)])
+        with_vector = spread([_cli(["run", "paper-formation", "--out", f"{tmp}/s{k}", "--figure-format", "png",
+                                    "--figure-format", "svg"], env, py) for k in range(3)])
         jit_env = {**env, "FORMFLIGHT_KERNEL": "jit", "NUMBA_CACHE_DIR": f"{tmp}/numba-cache"}
         jit_first = _cli(["run", "paper-formation", "--out", f"{tmp}/d", "--no-figures"], jit_env, py)
         jit_second = _cli(["run", "paper-formation", "--out", f"{tmp}/e", "--no-figures"], jit_env, py)
@@ -307,6 +309,7 @@ def bench_cold_start() -> dict:
             "install_s": install_s, "kernel_compile_s": meta.get("compile_s"),
             "cold_no_figures_s": first, "warm_no_figures_s": later["median_s"], "warm_no_figures": later,
             "warm_with_figures_s": with_fig["median_s"], "warm_with_figures": with_fig,
+            "warm_with_png_and_svg_s": with_vector["median_s"],
             "jit_cold_no_figures_s": jit_first, "jit_warm_no_figures_s": jit_second}
 
 
@@ -495,9 +498,11 @@ def write(results: dict, out: Path) -> None:
     later = (f"later calls {c['warm_no_figures_s']:.2f} s [{w['min_s']:.2f}-{w['max_s']:.2f}], median of {w['repeats']} "
              "new processes" if w else f"second call {c['warm_no_figures_s']:.1f} s")
     L.append(f"## 5. Start-up\n\n{c['what']}: first call {c['cold_no_figures_s']:.1f} s, {later}"
-             f"; with the 10 figures (PNG + SVG) {c['warm_with_figures_s']:.2f} s"
+             f"; with the 10 figures (PNG, the default) {c['warm_with_figures_s']:.2f} s"
              + (f" [{c['warm_with_figures']['min_s']:.2f}-{c['warm_with_figures']['max_s']:.2f}]"
-                if c.get("warm_with_figures") else "") + ". "
+                if c.get("warm_with_figures") else "")
+             + (f", as PNG and SVG {c['warm_with_png_and_svg_s']:.2f} s (median of 3)"
+                if c.get("warm_with_png_and_svg_s") else "") + ". "
              f"The kernel was compiled during the install, ahead of time (`formflight.build`): "
              f"{c['kernel_compile_s']} s of the install's {c['install_s']:.0f} s (`pip install '.[all]'` into a new "
              "environment, build included). On numba's JIT alone, with a fresh cache (`FORMFLIGHT_KERNEL=jit`, "

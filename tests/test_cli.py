@@ -37,7 +37,7 @@ def test_run_shipped_scenario(tmp_path, name):
     jsonschema.validate(doc, SCHEMA)
     assert doc["settings"]["dt"] == 1e-3
     assert (out / "figures" / "position_errors.png").stat().st_size > 10_000
-    assert (out / "figures" / "position_errors.svg").exists()
+    assert not list((out / "figures").glob("*.svg"))  # PNG only by default; SVG on request (below)
     assert list((out / "timeseries").glob("*.parquet"))
     if name.startswith("paper-circle"):
         assert (out / "tables" / "table2_position_convergence.md").exists()
@@ -271,3 +271,14 @@ def test_warmup_falls_back_to_the_jit_where_the_build_fails(monkeypatch):
            in res.output
     assert "just-in-time kernel ready in numba's cache" in res.output
     assert res.output.strip().endswith("runs use the just-in-time kernel")
+
+
+def test_vector_figures_on_request(tmp_path):
+    """`--figure-format svg --figure-format pdf`: those formats and no other, each figure once."""
+    out = tmp_path / "v"
+    res = invoke("run", "paper-circle", "--out", str(out), "--t-final", "0.5", "--set", "compare=[\"nststsm\"]",
+                 "--figure-format", "svg", "--figure-format", "pdf")
+    assert res.exit_code == 0, res.output
+    names = sorted(p.name for p in (out / "figures").iterdir())
+    assert names and all(n.endswith((".svg", ".pdf")) for n in names)
+    assert len([n for n in names if n.endswith(".svg")]) == len([n for n in names if n.endswith(".pdf")]) == 8

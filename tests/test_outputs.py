@@ -187,3 +187,36 @@ def test_a_signal_at_any_stage_leaves_nothing_behind(tmp_path, sig):
         if (where / "d").exists():  # finished before the signal, or the signal came during the commit
             got = sorted(p.relative_to(where / "d").as_posix() for p in (where / "d").rglob("*"))
             assert got == expected, frac
+
+
+def test_an_interrupt_as_the_series_thread_starts_still_waits_for_it(tmp_path, monkeypatch):
+    """Ctrl-C landing while the time-series thread starts (inside ``pool.submit``) kept it off the pool's
+    list: the pool's shutdown did not wait for it, the staging folder was removed while it wrote, and it
+    made the folder again (found by the Ctrl-C test, one run in five). The thread is now started with
+    the signals held back, and waited for before the cleanup."""
+    import threading
+
+    from formflight.scenarios.files import load
+    from formflight.study.experiment import run_study
+
+    sf = load("paper-circle", {"sim.t_final": 0.2, "compare": ["nststsm"]})
+    study = run_study(sf)
+
+    def slow_export(res, base, fmt, mat):
+        time.sleep(0.3)
+        base.parent.mkdir(parents=True, exist_ok=True)
+        base.with_suffix(".npz").write_bytes(b"x")
+
+    real_start = threading.Thread.start
+
+    def start_then_interrupt(self):
+        real_start(self)
+        if self.name.startswith("ThreadPoolExecutor"):
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(outputs, "_export", slow_export)
+    monkeypatch.setattr(threading.Thread, "start", start_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        outputs.write_run(study, sf, tmp_path / "d", figures=False)
+    time.sleep(0.5)  # (were the thread still running, it would write now)
+    assert _leftovers(tmp_path, keep="") == []

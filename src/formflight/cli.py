@@ -241,7 +241,7 @@ class RunProgress:
               help="Baseline-gain rule for a comparison (default: the file's).")
 @click.option("--no-figures", is_flag=True, help="Skip the figures (scripted use).")
 @click.option("--figure-format", "figure_formats", multiple=True, type=click.Choice(["png", "svg", "pdf"]),
-              help="Figure formats (repeatable; default png and svg).")
+              help="Figure formats (repeatable; default png; svg or pdf for print, about twice the time).")
 @click.option("--mat", is_flag=True, help="Also write MATLAB .mat time series.")
 @click.option("--format", "fmt", type=click.Choice(["parquet", "csv", "npz"]), default="parquet", show_default=True,
               help="Time-series format (parquet needs pyarrow; without it, npz).")
@@ -298,7 +298,7 @@ def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, fig
 @click.option("--sensitivity/--no-sensitivity", default=True, show_default=True,
               help="Also sweep the step and the command-filter bandwidth.")
 @click.option("--figure-format", "figure_formats", multiple=True, type=click.Choice(["png", "svg", "pdf"]),
-              help="Figure formats (repeatable; default png and svg).")
+              help="Figure formats (repeatable; default png; svg or pdf for print, about twice the time).")
 @click.option("--force", is_flag=True, help="Replace an existing OUT whole (without it, a non-empty OUT is refused).")
 @_guard
 def reproduce(out: Path, sensitivity: bool, figure_formats, force: bool) -> None:

@@ -1,4 +1,4 @@
-"""Figures equivalent to the paper's Figs 5-20 (matplotlib, written as PNG and SVG).
+"""Figures equivalent to the paper's Figs 5-20 (matplotlib, written as PNG; SVG or PDF on request).
 
 One colour per controller or vehicle, kept across figures; axes labelled with
 units; a zoomed panel where a steady-state error is too small to see at full
@@ -19,7 +19,7 @@ COLORS = {"nststsm": "#d62728", "stsm": "#1f77b4", "fntsm": "#2ca02c", "tsm": "#
 _PALETTE = ["#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
 LABELS = {"nststsm": "NSTSTSM", "stsm": "STSM", "fntsm": "FNTSM", "tsm": "TSM"}
 MAX_POINTS = 4000
-FORMATS = ["png", "svg"]  # what save() writes; the CLI's --figure-format sets it
+FORMATS = ["png"]  # what save() writes; the CLI's --figure-format sets it (a vector copy doubles the time)
 PNG_DPI = 150  # 1050 x 1200 pixels for a 7 x 8 inch figure: sharp on a screen; SVG or PDF for print
 
 

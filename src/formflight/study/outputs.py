@@ -387,28 +387,42 @@ def write_run(study: Study, sf: ScenarioFile, out: Path, *, figures: bool = True
         if progress is not None:
             progress(stage, fraction)
 
-    with staging(out, force) as tmp, ThreadPoolExecutor(max_workers=1) as pool:
-        written: list[Path] = []
-        exports = []
+    with staging(out, force) as tmp:
+        pool = ThreadPoolExecutor(max_workers=1)
+        try:
+            return _write_run(study, sf, tmp, pool, figures, mat, fmt, export_every, report)
+        finally:
+            # waited for whatever arrives meanwhile: an interrupt during a plain join would let the
+            # staging folder be removed while the thread still writes into it (found by the Ctrl-C test)
+            with signals_held():
+                pool.shutdown(wait=True)
 
-        def metrics_and_series() -> None:
-            report("metrics and time series", 0.0)
+
+def _write_run(study: Study, sf: ScenarioFile, tmp: Path, pool, figures: bool, mat: bool, fmt: str,
+               export_every: int, report: Callable[[str, float], None]) -> list[Path]:
+    """The body of :func:`write_run`, into the staging folder ``tmp``, the time series on ``pool``."""
+    written: list[Path] = []
+    exports = []
+
+    def metrics_and_series() -> None:
+        report("metrics and time series", 0.0)
+        with signals_held():  # an interrupt inside submit, as its thread starts, would keep it off the pool's list
             exports.extend(pool.submit(_export, study.results[v.label].thinned(export_every),
                                        tmp / "timeseries" / v.label, fmt, mat) for v in study.variants)
-            doc = study_metrics(study, sf)
-            dump_json(tmp / "metrics.json", doc)
-            if len(study.variants) > 1:
-                T.write(T.paper_tables(doc["runs"], study.results[study.variants[0].label].vehicles[0]),
-                        tmp / "tables", written)
+        doc = study_metrics(study, sf)
+        dump_json(tmp / "metrics.json", doc)
+        if len(study.variants) > 1:
+            T.write(T.paper_tables(doc["runs"], study.results[study.variants[0].label].vehicles[0]),
+                    tmp / "tables", written)
 
-        if figures:
-            def figure_done(k: int, n: int) -> None:
-                report(f"figures {k}/{n}", FIGURE_SHARE * k / n + (1 - FIGURE_SHARE))
+    if figures:
+        def figure_done(k: int, n: int) -> None:
+            report(f"figures {k}/{n}", FIGURE_SHARE * k / n + (1 - FIGURE_SHARE))
 
-            study_figures(study, sf, tmp / "figures", written, meanwhile=metrics_and_series, progress=figure_done)
-        else:
-            metrics_and_series()
-        for f in exports:
-            f.result()
-        report("done", 1.0)
+        study_figures(study, sf, tmp / "figures", written, meanwhile=metrics_and_series, progress=figure_done)
+    else:
+        metrics_and_series()
+    for f in exports:
+        f.result()
+    report("done", 1.0)
     return written
