@@ -170,15 +170,17 @@ def test_help_everywhere():
 
 
 def test_reproduce_writes_every_claim(tmp_path):
-    """reproduce writes REPORT.md and one claims.json record per listed claim, each with a verdict."""
+    """reproduce writes REPORT.md and one claims.json record per listed claim, each with a verdict, and the
+    same claims with the actuators a vehicle has; no run of the paper's experiments diverges (exit 0)."""
     out = tmp_path / "rep"
     res = invoke("reproduce", "--out", str(out), "--no-sensitivity")
-    assert res.exit_code in (0, 1), res.output
-    claims = json.loads((out / "claims.json").read_text())
-    assert [c["id"] for c in claims] == list(CLAIM_IDS)
-    for c in claims:
-        assert set(c) >= {"id", "claim", "measured", "threshold", "verdict", "why"}
-        assert c["verdict"] in ("holds", "partly", "fails")
+    assert res.exit_code == 0, res.output
+    for name in ("claims.json", "claims.limited.json"):
+        claims = json.loads((out / name).read_text())
+        assert [c["id"] for c in claims] == list(CLAIM_IDS)
+        for c in claims:
+            assert set(c) >= {"id", "claim", "measured", "threshold", "verdict", "why"}
+            assert c["verdict"] in ("holds", "partly", "fails", "untestable")
     report = (out / "REPORT.md").read_text()
     assert all(cid in report for cid in CLAIM_IDS)
     assert (out / "figures" / "e2_formation_variables.png").exists()

@@ -62,8 +62,8 @@ def _fails_in_a_worker(parent: int):
 
 @needs_fork
 def test_an_error_in_a_worker_is_raised_here_and_no_worker_is_left():
-    # this process takes the first task; the worker, started within milliseconds, the second
-    tasks = [_slow, _fails_in_a_worker(os.getpid()), _slow, _slow]
+    # every task fails in a worker: whichever the worker takes, it fails there
+    tasks = [_fails_in_a_worker(os.getpid())] * 4
     with pytest.raises(ValueError, match="boom in a worker"):
         drawing.draw(tasks, [], jobs=2)
     assert multiprocessing.active_children() == []
@@ -79,7 +79,7 @@ def test_a_worker_that_dies_is_an_error_naming_its_exit_status():
             os._exit(7)
 
     with pytest.raises(RuntimeError, match="exit status 7"):
-        drawing.draw([_slow, dies, _slow], [], jobs=2)
+        drawing.draw([dies] * 3, [], jobs=2)  # (whichever task the worker takes, it dies there)
     assert multiprocessing.active_children() == []
 
 
@@ -118,6 +118,37 @@ def test_progress_counts_every_figure_once():
     seen: list[tuple[int, int]] = []
     drawing.draw([lambda w: None] * 5, [], jobs=1, progress=lambda k, n: seen.append((k, n)))
     assert seen == [(1, 5), (2, 5), (3, 5), (4, 5), (5, 5)]
+
+
+@needs_fork
+def test_progress_on_two_processes_never_goes_back_and_ends_at_the_total():
+    seen: list[tuple[int, int]] = []
+    drawing.draw([lambda w: time.sleep(0.05)] * 8, [], jobs=2, progress=lambda k, n: seen.append((k, n)))
+    counts = [k for k, _ in seen]
+    assert counts == sorted(counts) and counts[-1] == 8 and all(n == 8 for _, n in seen)
+
+
+@needs_fork
+def test_a_full_disk_in_a_worker_stays_an_oserror_here():
+    """An OSError from a worker reaches this process as an OSError (exit status 3 in the CLI), even when
+    wrapped in an exception that cannot be rebuilt from a pickle."""
+    import errno
+
+    from formflight.core.errors import ConfigError
+
+    parent = os.getpid()
+
+    def full(written):
+        time.sleep(0.2)
+        if os.getpid() != parent:
+            try:
+                raise OSError(errno.ENOSPC, "No space left on device", "figures/a.png")
+            except OSError as err:
+                raise ConfigError("figures", "a.png", "room on the disk") from err
+
+    with pytest.raises(OSError, match="No space left on device"):
+        drawing.draw([full] * 3, [], jobs=2)
+    assert multiprocessing.active_children() == []
 
 
 def _run_on_a_terminal(args: list[str]) -> tuple[int, str, str]:

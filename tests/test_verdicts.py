@@ -70,6 +70,16 @@ def test_a_claim_never_holds_because_its_baseline_fails(e2_metrics, spoil):
     assert got["E1-faster-than-STSM-20pct"]["verdict"] != "untestable"  # the others are still tested
 
 
+def test_table4_is_untestable_where_nststsm_never_settles(e2_metrics):
+    """"No faster" needs NSTSTSM's own time: never settling is no time (it passed by inf >= x before)."""
+    def never(run):
+        for block in ("attitude", "attitude_command"):
+            run["vehicles"]["uav"][block]["convergence_time"]["phi"] = None
+
+    c = _by_id(_e1_from(e2_metrics, nststsm=never), e2_metrics)["E1-attitude-not-faster"]
+    assert c["verdict"] == "untestable" and c["by_rule"]["equal-gains"]["holds"] is None
+
+
 def test_chattering_is_a_claim_measured_from_the_torques(e2_metrics):
     def calm(run):  # a law whose torques barely move
         for n in ("roll_torque", "pitch_torque"):

@@ -104,8 +104,9 @@ def _by_rule(e1: dict[str, RunSet], fn, baselines: tuple[str, ...], vehicle: str
             oks.append(None)
             continue
         val, ok = fn(runs)
-        if ok is None:  # the measure itself is undefined under this rule (fn says why in val)
-            detail[rule] = {"measured": val, "holds": None, "untestable": "no law converges in this measure"}
+        if ok is None:  # the measure itself is undefined under this rule
+            detail[rule] = {"measured": val, "holds": None,
+                            "untestable": "NSTSTSM or a baseline has no value of this measure"}
             oks.append(None)
             continue
         detail[rule] = {"measured": val, "holds": bool(ok)}
@@ -148,6 +149,8 @@ def evaluate_e1(e1_by_rule: dict[str, list[dict[str, Any]]], main_rule: str = "e
     def faster(base: str, frac: float):
         def fn(runs: RunSet):
             a, b = t_conv(runs["nststsm"], v), t_conv(runs[base], v)
+            if b == 0.0:  # the baseline starts inside the band: nothing to be faster than
+                return (None, None)
             gain = 1 - a / b
             return (round(gain, 4), gain >= frac)
         return fn
@@ -172,6 +175,8 @@ def evaluate_e1(e1_by_rule: dict[str, list[dict[str, Any]]], main_rule: str = "e
     def smaller(base: str):
         def fn(runs: RunSet):
             a, b = ss_pos(runs["nststsm"], v), ss_pos(runs[base], v)
+            if not math.isfinite(b):  # no steady error to compare with (no data in the window)
+                return (None, None)
             ratio = a / b if b > 0 else math.inf
             return (round(ratio, 4), ratio <= 0.5)
         return fn
@@ -206,7 +211,8 @@ def evaluate_e2(e2: list[dict[str, Any]]) -> list[dict[str, Any]]:
                       tlr, "<= 1 s (2% of the initial error)", "holds" if tlr <= 1 else "fails",
                       f"leader inside 2% of its initial error from {_fmt(tlr)} s"))
     tf = {f: t_conv(run, f) for f in followers}
-    slot = {f: _v(run["vehicles"][f]["formation"]["slot"]["convergence_time_all_axes"]) for f in followers}
+    slot = {f: max(_v(x) for x in run["vehicles"][f]["formation"]["slot"]["convergence_time"].values())
+            for f in followers}  # the latest axis, as t_conv for the internal reference
     readings = [{"reading": "internal reference", "measured": tf,
                  "verdict": "holds" if max(tf.values()) <= 5 else "fails"},
                 {"reading": "slot in the formation", "measured": slot,
@@ -297,8 +303,8 @@ def _attitude_not_faster(e1: dict[str, RunSet], v: str, main_rule: str) -> dict[
     for reading, block in ATTITUDE_READINGS.items():
         def fn(runs: RunSet, block=block):
             m = {k: t_att(runs[k], v, block) for k in ("nststsm", "stsm", "fntsm")}
-            if not any(math.isfinite(x) for x in m.values()):
-                return (m, None)  # "no faster" among laws none of which converges says nothing
+            if not math.isfinite(m["nststsm"]):
+                return (m, None)  # NSTSTSM never settles in this measure: no time of its own to compare
             return (m, all(m["nststsm"] >= m[b] for b in ("stsm", "fntsm")))
         detail, verdict = _by_rule(e1, fn, ("stsm", "fntsm"), v)
         found.append({"reading": reading, "verdict": verdict, "measured": detail[main_rule]["measured"],
@@ -318,7 +324,10 @@ def _attitude_smaller(e1: dict[str, RunSet], v: str, main_rule: str) -> dict[str
     for reading, block in ATTITUDE_READINGS.items():
         def fn(runs: RunSet, block=block):
             a = ss_att(runs["nststsm"], v, block)
-            ratios = {b: round(a / ss_att(runs[b], v, block), 4) for b in ("stsm", "fntsm")}
+            base = {b: ss_att(runs[b], v, block) for b in ("stsm", "fntsm")}
+            if not all(math.isfinite(x) for x in [a, *base.values()]):
+                return (None, None)  # a steady error missing (no data in the window)
+            ratios = {b: round(a / x, 4) if x > 0 else math.inf for b, x in base.items()}
             return (ratios, all(x <= 0.5 for x in ratios.values()))
         detail, verdict = _by_rule(e1, fn, ("stsm", "fntsm"), v)
         found.append({"reading": reading, "verdict": verdict, "measured": detail[main_rule]["measured"],
@@ -344,8 +353,8 @@ def chattering_of(run: dict[str, Any], vehicle: str) -> dict[str, dict[str, floa
 
 def _chattering(e1: dict[str, RunSet], v: str, main_rule: str) -> dict[str, Any]:
     """The paper's "suppresses chattering": NSTSTSM's roll and pitch torques change sign no more often
-    and swing no wider than each baseline's that flies (STSM and FNTSM: the TSM, a sign law, is the
-    textbook chatterer and not the paper's point of comparison here)."""
+    and swing no wider than STSM's and FNTSM's (under a rule where either does not fly, untestable;
+    the TSM, a sign law, is the textbook chatterer and not the paper's point of comparison here)."""
     def fn(runs: RunSet):
         mine = chattering_of(runs["nststsm"], v)
         measured = {k: chattering_of(runs[k], v) for k in ("nststsm", "stsm", "fntsm")}

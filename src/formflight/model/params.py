@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass
 
 from ..core.errors import ConfigError, closest
@@ -122,7 +123,7 @@ class Limits:
         nonnegative("limits.thrust_min", self.thrust_min)
         for name in ("thrust_max", "roll_pitch_input_max", "yaw_torque_max"):
             v = getattr(self, name)
-            if isinstance(v, (str, bytes, bool)) or not isinstance(v, (int, float)) or math.isnan(v) or v <= 0:
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v) or v <= 0:
                 raise ConfigError(f"limits.{name}", v, "a number > 0 (inf for no limit)")
         if self.thrust_max <= self.thrust_min:
             raise ConfigError("limits.thrust_max", self.thrust_max, f"> thrust_min = {self.thrust_min}")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import pickle
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -55,6 +56,14 @@ def _take(tasks: Sequence[FigureTask], counter, done, written: list[Path], progr
             progress(n_done, len(tasks))
 
 
+def _as_oserror(err: BaseException) -> OSError | None:
+    """An OSError (a full disk, a permission) as a plain OSError that pickles, so that it stays one."""
+    for e in (err, err.__cause__, err.__context__):
+        if isinstance(e, OSError):
+            return OSError(e.errno, e.strerror or str(e), e.filename)
+    return None
+
+
 def _worker(tasks: Sequence[FigureTask], counter, done, conn) -> None:
     # the parent decides about interrupts: it terminates its workers (SIGTERM) before it cleans up
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -67,9 +76,10 @@ def _worker(tasks: Sequence[FigureTask], counter, done, conn) -> None:
         conn.send(written)
     except BaseException as err:  # sent to the parent, which raises it
         try:
+            pickle.loads(pickle.dumps(err))  # some exceptions pickle but cannot be rebuilt
             conn.send(err)
-        except Exception:  # an exception that does not pickle
-            conn.send(RuntimeError(f"{type(err).__name__}: {err}"))
+        except Exception:
+            conn.send(_as_oserror(err) or RuntimeError(f"{type(err).__name__}: {err}"))
     finally:
         conn.close()
 
@@ -141,8 +151,12 @@ def draw(tasks: Sequence[FigureTask], written: list[Path], jobs: int | None = No
         if progress is not None:  # (the last figure may have been a worker's)
             progress(done.value, len(tasks))
     finally:
-        for p, receive in procs:
-            if p.is_alive():
-                p.terminate()
-            p.join()
-            receive.close()
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, STOPPING)  # (a second Ctrl-C does not cut this short)
+        try:
+            for p, receive in procs:
+                if p.is_alive():
+                    p.terminate()
+                p.join()
+                receive.close()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)

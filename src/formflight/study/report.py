@@ -21,6 +21,7 @@ from .experiment import run_study
 from .outputs import dump_json, staging, study_figures, study_metrics
 
 RULES = ("equal-gains", "equal-peak", "equal-rms")
+FORMATION_BAND = 1e-3  # the band on s_m of the "with bands" runs (equations.md)
 
 # A vehicle of Table 1's mass with the actuators four rotors give it (box limits on each channel):
 # thrust at most twice hover (a thrust-to-weight ratio of 2, usual for a 2 kg multirotor), so each
@@ -144,7 +145,7 @@ def reproduce(out: Path, sensitivity: bool = True, log: Callable[[str], None] = 
         log("boundary bands ...")
         e1b = run_study(load("paper-circle", {"compare": ["nststsm"], "vehicle.uav.controller.bands": "recommended"}))
         bset = {f"vehicle.{n}.controller.bands": "recommended" for n in ("leader", "follower1", "follower2")}
-        bset.update({f"vehicle.{n}.follower.gains.band": 1e-3 for n in ("follower1", "follower2")})
+        bset.update({f"vehicle.{n}.follower.gains.band": FORMATION_BAND for n in ("follower1", "follower2")})
         e2b = run_study(load("paper-formation", bset))
         win1 = tuple(e1.analysis["chatter_window"])
         win2 = tuple(e2.analysis["chatter_window"])
@@ -188,11 +189,11 @@ def reproduce(out: Path, sensitivity: bool = True, log: Callable[[str], None] = 
                 c = {x["id"]: x for x in C.evaluate({"equal-gains": r1}, r2)}
                 nst = {x["label"]: x for x in r1}["nststsm"]
                 res1 = s1.results["nststsm"]
-                u2p2p = float(np.ptp(res1.signal("torques", "uav")[res1.time >= 10.0, 0]))
+                u2p2p = float(np.ptp(res1.signal("torques", "uav")[res1.time >= e1.analysis["steady_window"][0], 0]))
                 sens_rows.append([dt, wn, C.t_conv(nst, "uav"), C.ss_pos(nst, "uav"), u2p2p,
                                   c["E1-faster-than-STSM-20pct"]["measured"], c["E1-steady-error-50pct-below-FNTSM"]["measured"],
                                   max(c["E2-followers-converge-5s"]["measured"].values()),
-                                  max(c["E2-observer-converges-0.5s"]["measured"].values()),
+                                  max(c["E2-observer-converges-0.5s"]["measured"].values(), default=None),
                                   max(c["abstract-formation-steady-error-0.01"]["measured"].values()),
                                   "ok" if all(r.ok for r in list(s1.results.values()) + list(s2.results.values()))
                                   else "diverged"])
@@ -271,8 +272,12 @@ def setup_lines(name: str, sf) -> list[str]:
 def e2_rows(e2_doc: dict[str, Any]) -> list[list[Any]]:
     """Experiment 2's table: per vehicle, position, attitude, observer (after the events) and formation."""
     def worst(xs, missing):
-        xs = [missing if x is None else x for x in xs]
-        return max(xs) if xs else None
+        xs = list(xs)
+        if not xs:
+            return None
+        if any(x is None for x in xs):
+            return missing  # never converged (inf) or no data (nan), whatever the others
+        return max(xs)
 
     rows = []
     for v, m in e2_doc["runs"][0]["vehicles"].items():
@@ -382,10 +387,11 @@ def _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sen
                       ("e2_attitude_tracking", "Fig. 17: attitude"), ("e2_attitude_errors", "Fig. 18: attitude errors"),
                       ("e2_observer", "Figs 19-20: observer estimates and errors"), ("e2_inputs", "Thrust and torques")):
         out.append(f"![{cap}](figures/{name}.png)\n\n*{cap}.*\n")
-    out.extend(_limited_section(claims, limited))
+    out.extend(_limited_section(claims, limited, e1_runs["equal-gains"]))
     out.append("## Chattering: the laws as written against boundary bands\n")
     b = e1.scenario.vehicles[0].controller.bands.recommended()
-    out.append(f"Bands: {_vec(b.e2)} on e2, {_vec(b.s)} on s for every channel, 1e-3 on s_m (equations.md). "
+    out.append(f"Bands: {_vec(b.e2)} on e2, {_vec(b.s)} on s for every channel, {FORMATION_BAND:g} on s_m "
+               "(equations.md). "
                f"Window: {windows[0][0]:g}-{windows[0][1]:g} s (E1), {windows[1][0]:g}-{windows[1][1]:g} s (E2).\n")
     out.append(_table(["run", "vehicle", "u2 peak-to-peak (N)", "roll torque p-p (N m)", "roll torque sign changes/s",
                        "position error max (m)", "roll/pitch error max (rad)"], band_rows))
@@ -438,7 +444,12 @@ def _readings_of_verdicts(claims: list[dict], band_rows: list[list[Any]], e1_stu
     return [ln + "\n" for ln in lines]
 
 
-def _limited_section(claims: list[dict], limited) -> list[str]:
+def _peak_roll(runs: list[dict]) -> float | None:
+    """NSTSTSM's peak roll torque in experiment 1 (equal gains), from its metrics."""
+    return next((r["vehicles"]["uav"]["peak"]["roll_torque"] for r in runs if r["label"] == "nststsm"), None)
+
+
+def _limited_section(claims: list[dict], limited, unlimited_runs: list[dict]) -> list[str]:
     """Each claim with unlimited actuators beside the same claim with the limits of :func:`actuator_limits`."""
     e1l, e2l, claims_limited, e1l_runs, e2l_doc = limited
     lim1, lim2 = e1l.scenario.vehicles[0].limits, e2l.scenario.vehicles[0].limits
@@ -466,9 +477,11 @@ def _limited_section(claims: list[dict], limited) -> list[str]:
     out.append(_table(["run (limited)", "peak thrust (N)", "peak roll torque (N m)", "position conv. (s)",
                        "position steady (m)"], peaks))
     p = e1l.scenario.vehicles[0].params
+    e1_peak = _peak_roll(unlimited_runs)
+    asks = (f"; without limits the law asks for up to {e1_peak:.3g} N m (experiment 1, NSTSTSM's peak roll torque)"
+            if e1_peak is not None else "")
     out.append(f"With Table 1's inertia (Ix = {p.inertia[0]:g} kg m^2) that roll torque is an angular acceleration of "
-               f"at most {lim1.roll_pitch_input_max * p.arm_length / p.inertia[0]:.3g} rad/s^2, where the law as "
-               "written asks for thousands of N m in the first tenth of a second.\n")
+               f"at most {lim1.roll_pitch_input_max * p.arm_length / p.inertia[0]:.3g} rad/s^2{asks}.\n")
     lim = {c["id"]: c for c in claims_limited}
     rows = [[c["id"], c["verdict"], lim[c["id"]]["verdict"], _f(lim[c["id"]]["measured"])] for c in claims]
     moved = sum(r[1] != r[2] for r in rows)
