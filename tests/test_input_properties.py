@@ -209,15 +209,12 @@ def test_valid_values_pass_the_file_and_the_constructors(field, data):
     scenario, key, node, cfg = LEAVES[field]
     raw = files.read_toml(files.locate(scenario))
     value = data.draw(valid(node), label=field)
-    files.build(_set(raw, key, value))  # no ConfigError
-    checked = files.SCHEMA.check("", _set(raw, key, value))
-    files.objects(checked)
+    files.build(_set(raw, key, value))  # no ConfigError: the schema, then the constructors (files.objects)
 
 
 @given(st.sampled_from([1e-3, 5e-4, 2e-3, 0.01]), st.integers(1, 5000))
 @PROPERTY
 def test_a_run_of_whole_steps_is_accepted_and_a_fraction_of_one_refused(dt, n):
-    files.build(_set(files.read_toml(files.locate("paper-circle")), "sim.dt", dt) | {})
     raw = _set(_set(files.read_toml(files.locate("paper-circle")), "sim.dt", dt), "sim.t_final", n * dt)
     files.build(raw)
     with pytest.raises(ff.ConfigError, match="sim.t_final"):

@@ -297,18 +297,26 @@ def _readings(first: dict[str, Any], other: dict[str, Any]) -> dict[str, Any]:
     return {"readings": {first["reading"]: first, other["reading"]: other}}
 
 
-def _attitude_not_faster(e1: dict[str, RunSet], v: str, main_rule: str) -> dict[str, Any]:
-    """Table 4: roll/pitch of NSTSTSM converge no faster than STSM and FNTSM, under each reading."""
+def _attitude_readings(e1: dict[str, RunSet], v: str, main_rule: str, measure) -> list[dict[str, Any]]:
+    """``measure(runs, block) -> (value, holds)`` under every rule (:func:`_by_rule`, against STSM and
+    FNTSM), once for each of :data:`ATTITUDE_READINGS`: one reading each, the paper's first."""
     found = []
     for reading, block in ATTITUDE_READINGS.items():
-        def fn(runs: RunSet, block=block):
-            m = {k: t_att(runs[k], v, block) for k in ("nststsm", "stsm", "fntsm")}
-            if not math.isfinite(m["nststsm"]):
-                return (m, None)  # NSTSTSM never settles in this measure: no time of its own to compare
-            return (m, all(m["nststsm"] >= m[b] for b in ("stsm", "fntsm")))
-        detail, verdict = _by_rule(e1, fn, ("stsm", "fntsm"), v)
+        detail, verdict = _by_rule(e1, lambda runs, block=block: measure(runs, block), ("stsm", "fntsm"), v)
         found.append({"reading": reading, "verdict": verdict, "measured": detail[main_rule]["measured"],
                       "by_rule": detail})
+    return found
+
+
+def _attitude_not_faster(e1: dict[str, RunSet], v: str, main_rule: str) -> dict[str, Any]:
+    """Table 4: roll/pitch of NSTSTSM converge no faster than STSM and FNTSM, under each reading."""
+    def fn(runs: RunSet, block: str):
+        m = {k: t_att(runs[k], v, block) for k in ("nststsm", "stsm", "fntsm")}
+        if not math.isfinite(m["nststsm"]):
+            return (m, None)  # NSTSTSM never settles in this measure: no time of its own to compare
+        return (m, all(m["nststsm"] >= m[b] for b in ("stsm", "fntsm")))
+
+    found = _attitude_readings(e1, v, main_rule, fn)
     first = found[0]
     m = first["measured"]
     return _claim("E1-attitude-not-faster", "Roll/pitch of NSTSTSM converge no faster than STSM and FNTSM (Table 4)",
@@ -320,18 +328,15 @@ def _attitude_not_faster(e1: dict[str, RunSet], v: str, main_rule: str) -> dict[
 
 def _attitude_smaller(e1: dict[str, RunSet], v: str, main_rule: str) -> dict[str, Any]:
     """Table 5: roll/pitch steady error of NSTSTSM at most half of STSM's and FNTSM's, under each reading."""
-    found = []
-    for reading, block in ATTITUDE_READINGS.items():
-        def fn(runs: RunSet, block=block):
-            a = ss_att(runs["nststsm"], v, block)
-            base = {b: ss_att(runs[b], v, block) for b in ("stsm", "fntsm")}
-            if not all(math.isfinite(x) for x in [a, *base.values()]):
-                return (None, None)  # a steady error missing (no data in the window)
-            ratios = {b: round(a / x, 4) if x > 0 else math.inf for b, x in base.items()}
-            return (ratios, all(x <= 0.5 for x in ratios.values()))
-        detail, verdict = _by_rule(e1, fn, ("stsm", "fntsm"), v)
-        found.append({"reading": reading, "verdict": verdict, "measured": detail[main_rule]["measured"],
-                      "by_rule": detail})
+    def fn(runs: RunSet, block: str):
+        a = ss_att(runs["nststsm"], v, block)
+        base = {b: ss_att(runs[b], v, block) for b in ("stsm", "fntsm")}
+        if not all(math.isfinite(x) for x in [a, *base.values()]):
+            return (None, None)  # a steady error missing (no data in the window)
+        ratios = {b: round(a / x, 4) if x > 0 else math.inf for b, x in base.items()}
+        return (ratios, all(x <= 0.5 for x in ratios.values()))
+
+    found = _attitude_readings(e1, v, main_rule, fn)
     first = found[0]
     return _claim("E1-attitude-steady-error-far-smaller",
                   "Roll/pitch steady-state error of NSTSTSM much smaller than STSM and FNTSM (Table 5)",

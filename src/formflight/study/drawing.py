@@ -20,6 +20,8 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from ..core.signals import STOPPING, signals_held
+
 FigureTask = Callable[[list[Path]], None]  # draws one figure, appending the files it wrote
 
 
@@ -36,9 +38,6 @@ def _can_fork() -> bool:
 
 
 Progress = Callable[[int, int], None]  # (figures drawn, figures in all)
-#: Held back while a worker is forked: one arriving then is delivered once the worker is on the list
-#: of those to stop (else it would go on drawing into a staging folder already removed, and make it again).
-STOPPING = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
 
 
 def _take(tasks: Sequence[FigureTask], counter, done, written: list[Path], progress: Progress | None = None) -> None:
@@ -126,12 +125,11 @@ def draw(tasks: Sequence[FigureTask], written: list[Path], jobs: int | None = No
         for _ in range(n - 1):
             receive, send = ctx.Pipe(duplex=False)
             p = ctx.Process(target=_worker, args=(tasks, counter, done, send), daemon=True)
-            held = signal.pthread_sigmask(signal.SIG_BLOCK, STOPPING)
-            try:
+            # a stopping signal arriving as the worker is forked is delivered once the worker is on the list
+            # of those to stop (else it would go on drawing into a staging folder already removed)
+            with signals_held():
                 p.start()
                 procs.append((p, receive))
-            finally:
-                signal.pthread_sigmask(signal.SIG_SETMASK, held)
             send.close()
         if meanwhile is not None:
             meanwhile()
@@ -151,12 +149,9 @@ def draw(tasks: Sequence[FigureTask], written: list[Path], jobs: int | None = No
         if progress is not None:  # (the last figure may have been a worker's)
             progress(done.value, len(tasks))
     finally:
-        held = signal.pthread_sigmask(signal.SIG_BLOCK, STOPPING)  # (a second Ctrl-C does not cut this short)
-        try:
+        with signals_held():  # (a second Ctrl-C does not cut this short)
             for p, receive in procs:
                 if p.is_alive():
                     p.terminate()
                 p.join()
                 receive.close()
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, held)

@@ -21,6 +21,7 @@ from ..analysis import evaluation as ev
 from ..analysis import figures as F
 from ..analysis import tables as T
 from ..core.errors import ConfigError
+from ..core.signals import signals_held
 from ..scenarios.files import ScenarioFile
 from . import drawing
 from .experiment import Study
@@ -178,21 +179,6 @@ def terminations_raise():
         for s, h in previous.items():
             signal.signal(s, h)
         _pending.clear()
-
-
-@contextmanager
-def signals_held():
-    """SIGINT, SIGTERM and SIGHUP held back for the duration (delivered after it): a commit or a
-    cleanup is not cut in two."""
-    sigs = {signal.SIGINT, *CLEANUP_SIGNALS}
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 @contextmanager
