@@ -71,10 +71,14 @@ def _stepper(steps: int) -> np.ndarray:
     return out
 
 
+#: The states every commit since the layers records (later ones add states after them, zero where unused).
+COMMON_STATES = 55
+
+
 def _digest(runs) -> str:
     h = hashlib.sha256()
     for r in runs:
-        h.update(np.ascontiguousarray(r.state).tobytes())
+        h.update(np.ascontiguousarray(r.state[:, :, :COMMON_STATES]).tobytes())
         h.update(np.ascontiguousarray(r.aux).tobytes())
         h.update(json.dumps(r.summary, sort_keys=True).encode())
         h.update(r.message.encode())

@@ -20,6 +20,7 @@ from .control.gains import (
     paper_gains,
     time_scaled,
 )
+from .control.registry import LawGains, RegisteredLaw, register_law, registered_names, unregister_law
 from .core.errors import ConfigError
 from .core.version import __version__  # noqa: F401
 from .model.disturbances import TABLE6, Disturbance, Segment, constant, from_function, step_sine
@@ -34,9 +35,10 @@ from .sim.stepwise import TrackingController
 
 __all__ = [
     "Axis", "Bands", "BatchResult", "CRAZYFLIE", "CommandFilter", "ConfigError", "ControllerConfig",
-    "ControllerKind", "Disturbance", "FNTSMGains", "FollowerSpec", "FormationGains", "Integrator", "Limits",
-    "NSTSTSMGains", "ObserverGains", "PAPER", "Reference", "STSMGains", "Scenario", "Segment", "SimConfig",
+    "ControllerKind", "Disturbance", "FNTSMGains", "FollowerSpec", "FormationGains", "Integrator", "LawGains", "Limits",
+    "NSTSTSMGains", "ObserverGains", "PAPER", "Reference", "RegisteredLaw", "STSMGains", "Scenario", "Segment", "SimConfig",
     "SimResult", "TABLE6", "TSMGains", "VehicleParams", "VehicleSpec", "circle", "constant",
-    "equal_gain_baseline", "from_function", "hover", "paper_gains", "preset", "s_curve", "simulate",
-    "simulate_batch", "step_sine", "time_scaled", "TrackingController", "plant_rhs",
+    "equal_gain_baseline", "from_function", "hover", "paper_gains", "preset", "register_law", "registered_names",
+    "s_curve", "simulate", "simulate_batch", "step_sine", "time_scaled", "TrackingController", "plant_rhs",
+    "unregister_law",
 ]

@@ -136,6 +136,36 @@ def _overrides(dt: float | None, t_final: float | None, sets: tuple[str, ...]) -
     return out
 
 
+LAW_OPTION = click.option(
+    "--law", "law_files", multiple=True, type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="A Python file that registers a law of your own (formflight.register_law), to name in the scenario's "
+         "controller.kind or compare (repeatable).")
+
+
+def _load_laws(paths: tuple[Path, ...]) -> None:
+    """Import each file of ``--law`` (each registers its laws); a ConfigError naming the file if one fails."""
+    import importlib.util
+
+    from .core.errors import ConfigError
+
+    for k, path in enumerate(paths):
+        name = f"formflight_user_law_{k}_{''.join(c if c.isalnum() else '_' for c in path.stem)}"
+        spec = importlib.util.spec_from_file_location(name, path)
+        if spec is None or spec.loader is None:
+            raise ConfigError("--law", str(path), "a Python source file (.py)")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        try:
+            spec.loader.exec_module(module)
+        except ConfigError:
+            raise
+        except Exception as err:  # the user's file: say which and why, in one line
+            del sys.modules[name]
+            line = next((ln for ln in str(err).splitlines() if ln.strip()), "")
+            raise ConfigError("--law", str(path), "a Python file that runs and registers its law "
+                              f"({type(err).__name__}: {line[:200]})") from None
+
+
 def _require(module: str, extra: str, what: str, instead: str = "") -> None:
     """Stop with exit status 2, before anything runs, where an optional dependency is missing."""
     import importlib.util
@@ -177,12 +207,15 @@ def list_cmd() -> None:
 @click.option("--dt", type=float, help="Override sim.dt (s).")
 @click.option("--t-final", type=float, help="Override sim.t_final (s).")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override any key (repeatable).")
+@LAW_OPTION
 @_guard
-def show(scenario: str, dt: float | None, t_final: float | None, sets: tuple[str, ...]) -> None:
+def show(scenario: str, dt: float | None, t_final: float | None, sets: tuple[str, ...],
+         law_files: tuple[Path, ...]) -> None:
     """Print the resolved configuration of SCENARIO (a shipped name or a .toml path) as JSON."""
     from .scenarios.files import load
     from .sim.engine import resolved_config
 
+    _load_laws(law_files)
     sf = load(scenario, _overrides(dt, t_final, sets))
     cfg = {"name": sf.name, "description": sf.description, "source": sf.source, "compare": sf.compare,
            "baseline_rule": sf.baseline_rule, "analysis": sf.analysis, "scenario": resolved_config(sf.scenario)}
@@ -251,10 +284,12 @@ class RunProgress:
               "is refused).")
 @click.option("--max-memory", metavar="SIZE", help="The largest recording a run may allocate, e.g. 8G (default: half "
               "this machine's memory; or FORMFLIGHT_MAX_MEMORY).")
+@LAW_OPTION
 @_guard
 def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, figure_formats, mat: bool,
-        fmt: str, export_every: int, force: bool, max_memory: str | None) -> None:
+        fmt: str, export_every: int, force: bool, max_memory: str | None, law_files: tuple[Path, ...]) -> None:
     """Run SCENARIO and write metrics.json, time series, tables and figures into OUT, whole or not at all."""
+    _load_laws(law_files)
     if not no_figures:
         _require("matplotlib", "plot", "figures", "pass --no-figures")
     if mat:

@@ -16,6 +16,8 @@ import numpy as np
 from ..core.errors import ConfigError, closest
 from ..core.validation import odd_int, positive, vector
 from ..model.observers import ObserverGains
+from .registry import LawGains, RegisteredLaw, registered_names
+from .registry import registered as registered_law
 
 #: The integer code of each law in the compiled kernel (:attr:`ControllerKind.code`).
 K_NSTSTSM, K_STSM, K_FNTSM, K_TSM = range(4)
@@ -34,12 +36,24 @@ class ControllerKind(enum.StrEnum):
         return {"nststsm": K_NSTSTSM, "stsm": K_STSM, "fntsm": K_FNTSM, "tsm": K_TSM}[self.value]
 
     @classmethod
-    def parse(cls, value: str | ControllerKind, field_name: str = "controller.kind") -> ControllerKind:
+    def parse(cls, value: str | ControllerKind | RegisteredLaw,
+              field_name: str = "controller.kind") -> ControllerKind | RegisteredLaw:
+        """The built-in law of that name, or the law registered under it
+        (:func:`formflight.control.registry.register_law`)."""
+        if isinstance(value, RegisteredLaw):
+            return registered_law(value.name, field_name)
         try:
             return cls(value)
         except ValueError:
-            names = [k.value for k in cls]
+            if isinstance(value, str) and value in registered_names():
+                return registered_law(value, field_name)
+            names = [k.value for k in cls] + list(registered_names())
             raise ConfigError(field_name, value, f"one of {names}", closest(str(value), names)) from None
+
+
+def kind_names() -> tuple[str, ...]:
+    """The names a controller kind may take: the built-in laws, then the registered ones."""
+    return tuple(k.value for k in ControllerKind) + registered_names()
 
 
 # --------------------------------------------------------------------------- gains
@@ -142,7 +156,7 @@ class TSMGains:
         positive("tsm.eps", self.eps)
 
 
-Gains = Union[NSTSTSMGains, STSMGains, FNTSMGains, TSMGains]
+Gains = Union[NSTSTSMGains, STSMGains, FNTSMGains, TSMGains, LawGains]
 _GAIN_TYPES = {ControllerKind.NSTSTSM: NSTSTSMGains, ControllerKind.STSM: STSMGains,
                ControllerKind.FNTSM: FNTSMGains, ControllerKind.TSM: TSMGains}
 
@@ -185,8 +199,12 @@ class ControllerConfig:
     def __post_init__(self) -> None:
         kind = ControllerKind.parse(self.kind)
         object.__setattr__(self, "kind", kind)
-        expected = _GAIN_TYPES[kind]
-        if not isinstance(self.gains, expected):
+        if isinstance(kind, RegisteredLaw):
+            if not isinstance(self.gains, LawGains) or self.gains.law != kind.name:
+                raise ConfigError("controller.gains", type(self.gains).__name__,
+                                  f"LawGains({kind.name!r}, ...) for the registered law {kind.name!r}")
+        elif not isinstance(self.gains, _GAIN_TYPES[kind]):
+            expected = _GAIN_TYPES[kind]
             raise ConfigError("controller.gains", type(self.gains).__name__,
                               f"{expected.__name__} for controller kind {kind.value!r}")
         if not isinstance(self.use_observer, bool):
@@ -221,6 +239,8 @@ def equal_gain_baseline(kind: ControllerKind | str, ref: NSTSTSMGains | None = N
     """
     ref = ref or NSTSTSMGains()
     kind = ControllerKind.parse(kind)
+    if isinstance(kind, RegisteredLaw):  # its own rule, or its defaults
+        return LawGains(kind.name, dict(kind.from_nststsm(ref)) if kind.from_nststsm is not None else {})
     if kind is ControllerKind.NSTSTSM:
         return ref
     if kind is ControllerKind.STSM:
@@ -238,6 +258,8 @@ def scale_gains(gains: Gains, factor: float) -> Gains:
     Used by tuning rules that equalise control effort across methods.
     """
     f = positive("scale factor", factor)
+    if isinstance(gains, LawGains):
+        return gains.scaled(f)
     mul = lambda v: tuple(f * x for x in v)  # noqa: E731
     if isinstance(gains, NSTSTSMGains):
         return NSTSTSMGains(gains.beta, mul(gains.k1), mul(gains.k2), gains.k3, gains.p1, gains.q1)

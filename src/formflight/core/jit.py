@@ -127,7 +127,7 @@ class _CompileNotice:
     ``echo`` takes one line (the CLI passes a writer to stderr).
     """
 
-    DRIVERS = ("run_one", "run_range")
+    DRIVERS = ("run_one", "run_range", "run_one_law", "run_range_law")
 
     def __init__(self, echo, why: str = "") -> None:
         self.echo = echo

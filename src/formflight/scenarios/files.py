@@ -26,9 +26,11 @@ from ..control.gains import (
     NSTSTSMGains,
     STSMGains,
     TSMGains,
+    kind_names,
     paper_gains,
     time_scaled,
 )
+from ..control.registry import LawGains, RegisteredLaw
 from ..core.errors import ConfigError, closest
 from ..core.validation import finite, nonnegative, positive
 from ..model import disturbances as D
@@ -38,7 +40,7 @@ from ..model.trajectories import Axis, Reference, circle, hover, s_curve
 from ..sim.config import MAX_DT, CommandFilter, Scenario, SimConfig, VehicleSpec
 from .schema import REQUIRED, Bool, Either, Kinded, Num, Str, StrList, Table, TableList, Vec
 
-KINDS = tuple(k.value for k in ControllerKind)
+KINDS = tuple(k.value for k in ControllerKind)  # the built-in laws; kind_names() adds the registered ones
 RULES = ("equal-gains", "equal-peak", "equal-rms")
 
 _params = Table({
@@ -102,10 +104,11 @@ _gains = Table({
     "p": Num(None, integer=True, lo=1), "q": Num(None, integer=True, lo=1),
     "a": Num(None, lo=0, lo_open=True), "gamma1": Num(None, lo=0, lo_open=True), "r": Num(None, lo=0, lo_open=True),
     "eps": Num(None, lo=0, lo_open=True),
-}, "gains of the law; for a baseline in 'compare', set by baseline_rule instead")
+}, "gains of the law; for a baseline in 'compare', set by baseline_rule instead; a registered law's gains by "
+   "the names it declares", extra=Vec(6, None, "a gain of a registered law"))
 
 _controller = Table({
-    "kind": Str("nststsm", "trajectory controller", KINDS),
+    "kind": Str("nststsm", "trajectory controller (a built-in law, or a registered one)", kind_names),
     "gains": Either(("paper-circle", "paper-leader", "paper-follower"), _gains, default="paper-circle"),
     "use_observer": Bool(True, "compensate with the observer estimate d_hat"),
     "bands": Either(("none", "recommended"), Table({"e2": Vec(6, 0.0, "band on e2", "m/s, rad/s", lo=0),
@@ -180,7 +183,7 @@ SCHEMA = Table({
     "name": Str(REQUIRED, "scenario name"),
     "description": Str("", "one line on what it shows"),
     "seed": Num(0, "seed of any randomness", integer=True, lo=0),
-    "compare": StrList([], "controller kinds to run side by side on the same plant and reference", KINDS,
+    "compare": StrList([], "controller kinds to run side by side on the same plant and reference", kind_names,
                        unique=True),
     "baseline_rule": Str("equal-gains", "how the baselines' gains are chosen", RULES),
     "baseline_bands": Table({k: Num(0.0, f"boundary layer on s of the {k.upper()} baseline (0: as written)", lo=0)
@@ -391,6 +394,17 @@ _GAIN_CLS = {"nststsm": NSTSTSMGains, "stsm": STSMGains, "fntsm": FNTSMGains, "t
 
 def gains_from(path: str, kind: str, g: Any):
     """Gains of law ``kind`` from a preset name or a table (unset keys: the law's defaults)."""
+    law = ControllerKind.parse(kind)
+    if isinstance(law, RegisteredLaw):
+        if isinstance(g, str) or g.get("preset"):
+            raise ConfigError(f"{path}.preset" if not isinstance(g, str) else path, g if isinstance(g, str) else
+                              g["preset"], f"a gains table for the registered law {kind!r} (presets are NSTSTSM gains)")
+        given = {k: v for k, v in g.items() if v is not None}
+        for k in given:
+            if k not in law.gains:
+                raise ConfigError(f"{path}.{k}", given[k], f"a gain of {kind}: {list(law.gains)}",
+                                  closest(k, law.gains))
+        return _wrap(path, lambda: LawGains(kind, {k: tuple(v) for k, v in given.items()}))
     if isinstance(g, str):
         if kind != "nststsm":
             raise ConfigError(path, g, f"a gains table for kind {kind!r} (presets are NSTSTSM gains)")

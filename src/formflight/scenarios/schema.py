@@ -8,6 +8,7 @@ the value and what is allowed (with the closest key name for a typo).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -104,18 +105,26 @@ class Vec:
         return f"number or list of {self.n}"
 
 
+def _options(choices: tuple[str, ...] | Callable[[], tuple[str, ...]] | None) -> tuple[str, ...] | None:
+    """The choices of a node: a tuple, or a function giving them when a file is checked (the law
+    names, which registered laws extend)."""
+    return choices() if callable(choices) else choices
+
+
 @dataclass
 class Str:
     default: Any = REQUIRED
     doc: str = ""
-    choices: tuple[str, ...] | None = None
+    choices: tuple[str, ...] | Callable[[], tuple[str, ...]] | None = None
 
     def allowed(self) -> str:
-        return f"one of {list(self.choices)}" if self.choices else "a string"
+        options = _options(self.choices)
+        return f"one of {list(options)}" if options else "a string"
 
     def check(self, path: str, v: object) -> Any:
-        if not isinstance(v, str) or (self.choices and v not in self.choices):
-            hint = closest(v, self.choices) if (isinstance(v, str) and self.choices) else ""
+        options = _options(self.choices)
+        if not isinstance(v, str) or (options and v not in options):
+            hint = closest(v, options) if (isinstance(v, str) and options) else ""
             raise ConfigError(path, v, self.allowed(), hint)
         return v
 
@@ -141,12 +150,13 @@ class Bool:
 class StrList:
     default: Any = REQUIRED
     doc: str = ""
-    choices: tuple[str, ...] | None = None
+    choices: tuple[str, ...] | Callable[[], tuple[str, ...]] | None = None
     unique: bool = False
 
     def check(self, path: str, v: object) -> Any:
+        options = _options(self.choices)
         if not isinstance(v, list):
-            raise ConfigError(path, v, f"a list of strings{' from ' + str(list(self.choices)) if self.choices else ''}")
+            raise ConfigError(path, v, f"a list of strings{' from ' + str(list(options)) if options else ''}")
         for i, x in enumerate(v):
             Str(choices=self.choices).check(f"{path}[{i}]", x)
             if self.unique and x in v[:i]:
@@ -162,13 +172,17 @@ class Table:
     fields: dict[str, Any]
     doc: str = ""
     default: Any = field(default_factory=dict)
+    #: The node of any key not in ``fields`` (None: such keys are refused); its meaning is the caller's.
+    extra: Any = None
 
     def check(self, path: str, v: object) -> Any:
         if not isinstance(v, dict):
             raise ConfigError(path, v, "a table")
         out: dict[str, Any] = {}
         for k in v:
-            if k not in self.fields:
+            if k not in self.fields and self.extra is not None:
+                out[k] = self.extra.check(f"{path}.{k}" if path else k, v[k])
+            elif k not in self.fields:
                 raise ConfigError(f"{path}.{k}" if path else k, v[k], f"a known key: {sorted(self.fields)}",
                                   closest(k, self.fields))
         for k, node in self.fields.items():

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..control.formation import FollowerSpec
 from ..control.gains import ControllerConfig
+from ..control.registry import RegisteredLaw
 from ..core.errors import ConfigError, closest
 from ..core.validation import finite, nonnegative, positive
 from ..model.disturbances import NONE, Disturbance, per_channel
@@ -289,7 +290,10 @@ class Scenario:
 
 
 def to_plain(obj: object) -> object:
-    """A JSON-ready copy of a configuration object (dataclasses, enums, tuples, inf)."""
+    """A JSON-ready copy of a configuration object (dataclasses, enums, tuples, inf); a registered
+    law by its name, as a built-in law's kind."""
+    if isinstance(obj, RegisteredLaw):
+        return obj.name
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         out = {"type": type(obj).__name__}
         for f in dataclasses.fields(obj):

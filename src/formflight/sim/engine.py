@@ -209,6 +209,8 @@ def lanes_unfit(packed: Packed) -> str:
     ci, g = packed.ci, packed.g
     if ci.shape[0] != 1:
         return f"{ci.shape[0]} vehicles per run (the lanes hold one)"
+    if packed.law is not None:
+        return f"the registered law {packed.law.name!r} (the lanes hold NSTSTSM)"
     if ci[0, L.I_KIND] != L.K_NSTSTSM:
         kind = next(k.value for k in ControllerKind if k.code == ci[0, L.I_KIND])
         return f"the {kind} law (the lanes hold NSTSTSM)"
@@ -282,8 +284,11 @@ def _row(bundle, b: int):
     return type(bundle)(*(a[b] for a in bundle))
 
 
-def _active_states(ci: np.ndarray) -> np.ndarray:
-    """How many states each vehicle integrates: followers all, leaders none of the formation states."""
+def _active_states(ci: np.ndarray, law=None) -> np.ndarray:
+    """How many states each vehicle integrates: followers all, leaders none of the formation states;
+    every vehicle all of them where a registered law keeps a second state (``ZJ``, after them)."""
+    if law is not None and law.states > 1:
+        return np.full(ci.shape[0], L.NS, dtype=np.int64)
     return np.where(ci[:, L.I_LEADER] >= 0, L.NS, L.POSE).astype(np.int64)
 
 
@@ -304,6 +309,10 @@ def _advance_run(b: int, packed: Packed, sim, k0: int, k1: int, state: RunState,
                  scratch: Scratch, split: Split) -> None:
     """One :func:`formflight.sim.kernel.run_one` call for run ``b`` of ``packed``, steps k0 to k1, on the
     calling thread (``state`` ... ``scratch``: that run's arrays)."""
+    if packed.law is not None:  # numba's JIT, handed the registered law's compiled functions
+        loader.law_entries().run_one(packed.law.compiled(), state, _run_inputs(packed, b), _schedule(sim, k0, k1),
+                                     recording, scratch, split)
+        return
     run_one = loader.kernel().run_one  # the ahead-of-time module's, or numba's JIT (see formflight.sim.loader)
     run_one(state, _run_inputs(packed, b), _schedule(sim, k0, k1), recording, scratch, split)
 
@@ -320,7 +329,7 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
     status, summ = state.status, state.summary
     recording = Recording(rec_state, rec_aux)
     scratch = None if use_lanes else _scratch(nb, nv, nrec)  # the lanes allocate their own scratch
-    split = _no_tape(_active_states(packed.ci))
+    split = _no_tape(_active_states(packed.ci, packed.law))
     inputs = _inputs(packed)
     calling_thread = (nb == 1 or threads == 1) and not use_lanes  # no thread pool to compile or start
     touch = None
@@ -336,6 +345,10 @@ def _run_whole(packed: Packed, sim, rec_state, rec_aux, chunk_steps, progress, t
         cuts = [min(nb, L.LANES * (groups * j // n_threads)) for j in range(n_threads + 1)]
 
     def advance_range(b0: int, b1: int, k0: int, k1: int) -> None:
+        if packed.law is not None:
+            loader.law_entries().run_range(packed.law.compiled(), b0, b1, state, inputs, _schedule(sim, k0, k1),
+                                           recording, scratch, split)
+            return
         k = loader.kernel()
         if use_lanes:
             k.run_range_lanes(b0, b1, state, inputs, _schedule(sim, k0, k1), recording)
@@ -413,7 +426,7 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     recording = Recording(rec_state[0], rec_aux[0])
     run = _initial(packed)
     status, summ = run.status, run.summary
-    full_active = _active_states(ci)
+    full_active = _active_states(ci, packed.law)
     group_of = np.full(nv, -1)
     groups = []
     for lv in levels:
@@ -522,5 +535,5 @@ def resolved_config(s: Scenario) -> dict:
     assert isinstance(cfg, dict)
     cfg["sim"]["n_steps"] = s.sim.n_steps
     cfg["sim"]["control_period"] = s.sim.control_period
-    cfg["controller_kinds"] = {v.name: ControllerKind(v.controller.kind).value for v in s.vehicles}
+    cfg["controller_kinds"] = {v.name: v.controller.kind.value for v in s.vehicles}
     return cfg

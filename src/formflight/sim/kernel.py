@@ -17,13 +17,14 @@ from __future__ import annotations
 
 import math
 
+from numba import types
 from numba.core import cgutils
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 
 from ..control.filters import levant_rates, linear_filter_rates
 from ..control.formation import formation_integrator_rate, formation_law
 from ..control.laws import equivalent_control, integrator_rate_of_errors, law_term, saturate
-from ..core.jit import jit, jit_inline, materialize
+from ..core.jit import OPTIONS, jit, jit_inline, materialize
 from ..model.disturbances import disturbance_eval
 from ..model.dynamics import (
     attitude_from_virtual,
@@ -175,6 +176,60 @@ def channel_law(kind, x, r, j, gi):
                     gi[L.G_PQ], gi[L.G_A], gi[L.G_G1], gi[L.G_R], gi[L.G_EPS], gi[L.G_BE + j], gi[L.G_BS + j])
 
 
+def channel_output(law, kind, x, r, j, gi):
+    """Law term and sliding variable ``(w, s)`` of channel j: :func:`channel_law` for the built-in
+    laws; for a registered law (``kind`` = ``K_REGISTERED``), its compiled ``term(e1, e2, z1, z2, g)``
+    (``law = (term, rates)``, :mod:`formflight.control.registry`) with the channel's states and gains.
+    ``law`` None (no registered law in the call) compiles to :func:`channel_law` alone."""
+
+
+def channel_state_rates(law, kind, x, r, j, gi, dx):
+    """The rates of channel j's law states into ``dx``: the built-in integrator ``z' = -k2 sign(s)``
+    (:func:`formflight.control.laws.integrator_rate_of_errors`) or a registered law's
+    ``rates(e1, e2, z1, z2, g)``; ``law`` None compiles to the built-in one alone."""
+
+
+#: The options the two functions above compile with (inlined in their callers, as the law terms are).
+_OVERLOAD_OPTIONS = {k: v for k, v in OPTIONS.items() if k in ("error_model", "fastmath", "nogil")}
+
+
+@overload(channel_output, inline="always", jit_options=_OVERLOAD_OPTIONS)
+def _channel_output(law, kind, x, r, j, gi):
+    if isinstance(law, types.NoneType):
+        def built_in(law, kind, x, r, j, gi):
+            return channel_law(kind, x, r, j, gi)
+        return built_in
+
+    def with_registered(law, kind, x, r, j, gi):
+        if kind == L.K_REGISTERED:
+            e1, e2 = channel_errors(x, r, j)
+            base = L.G_LAW + L.MAX_GAINS * j
+            return law[0](e1, e2, x[L.ZI + j], x[L.ZJ + j], gi[base:base + L.MAX_GAINS])
+        return channel_law(kind, x, r, j, gi)
+    return with_registered
+
+
+@overload(channel_state_rates, inline="always", jit_options=_OVERLOAD_OPTIONS)
+def _channel_state_rates(law, kind, x, r, j, gi, dx):
+    if isinstance(law, types.NoneType):
+        def built_in(law, kind, x, r, j, gi, dx):
+            e1, e2 = channel_errors(x, r, j)
+            dx[L.ZI + j] = integrator_rate_of_errors(kind, e1, e2, gi[L.G_SURF + j], gi[L.G_K2 + j], gi[L.G_PQ],
+                                                     gi[L.G_P], gi[L.G_Q], gi[L.G_A], gi[L.G_G1], gi[L.G_BS + j])
+        return built_in
+
+    def with_registered(law, kind, x, r, j, gi, dx):
+        e1, e2 = channel_errors(x, r, j)
+        if kind == L.K_REGISTERED:
+            base = L.G_LAW + L.MAX_GAINS * j
+            dx[L.ZI + j], dx[L.ZJ + j] = law[1](e1, e2, x[L.ZI + j], x[L.ZJ + j], gi[base:base + L.MAX_GAINS])
+        else:
+            dx[L.ZI + j] = integrator_rate_of_errors(kind, e1, e2, gi[L.G_SURF + j], gi[L.G_K2 + j], gi[L.G_PQ],
+                                                     gi[L.G_P], gi[L.G_Q], gi[L.G_A], gi[L.G_G1], gi[L.G_BS + j])
+            dx[L.ZJ + j] = 0.0
+    return with_registered
+
+
 @jit_inline
 def follower_update(i, X, settings, g, hi, ai, wk):
     """The formation law (54)-(55) of follower i: u_m into ``hi``, its signals into ``ai``."""
@@ -196,8 +251,9 @@ def follower_update(i, X, settings, g, hi, ai, wk):
 
 
 @jit_inline
-def vehicle_update(i, X, inputs, dc, rc, held, aux, wk):
-    """Controller update of vehicle i at time t: writes ``held[i]`` and ``aux[i]``.
+def vehicle_update(law, i, X, inputs, dc, rc, held, aux, wk):
+    """Controller update of vehicle i at time t: writes ``held[i]`` and ``aux[i]`` (``law``: the
+    registered law's compiled functions, or None).
 
     Order: the formation law (54)-(55) (followers), the reference, the position
     rows of (34) (or a baseline) giving ``[ux, uy, uz]``, attitude extraction (4),
@@ -220,7 +276,7 @@ def vehicle_update(i, X, inputs, dc, rc, held, aux, wk):
     obs = 1.0 if ci[i, L.I_OBS] == 1 else 0.0
     kind = ci[i, L.I_KIND]
     for j in range(3):
-        w, s = channel_law(kind, x, r, j, gi)
+        w, s = channel_output(law, kind, x, r, j, gi)
         hi[L.H_V + j] = equivalent_control(f[j], r[L.REF_ACC + j], obs * x[L.DHAT + j], w)
         ai[L.A_S + j] = s
     u1, phd, thd = attitude_from_virtual(hi[L.H_V], hi[L.H_V + 1], hi[L.H_V + 2], r[L.REF_PSI], p[L.P_M], p[L.P_G],
@@ -233,7 +289,7 @@ def vehicle_update(i, X, inputs, dc, rc, held, aux, wk):
     hi[L.H_U] = u1
     for a in range(3):
         j = 3 + a
-        w, s = channel_law(kind, x, r, j, gi)  # errors against ar[a], ar[3 + a]: the same filter states and psi_d
+        w, s = channel_output(law, kind, x, r, j, gi)  # errors against ar[a], ar[3 + a]: the same filter states and psi_d
         u = equivalent_control(f[j], ar[L.AR_ACC + a], obs * x[L.DHAT + j], w) / b[j]
         lim = gi[L.G_U23MAX] if a < 2 else gi[L.G_U4MAX]
         hi[L.H_U + 1 + a] = saturate(u, -lim, lim)
@@ -280,8 +336,9 @@ def follower_rates(i, X, settings, g, held, dx, wk):
 
 
 @jit_inline
-def vehicle_derivative(i, X, inputs, dc, rc, held, dX, wk):
-    """Rates of vehicle i's closed-loop state with the held outputs and the time cache: writes ``dX[i]``."""
+def vehicle_derivative(law, i, X, inputs, dc, rc, held, dX, wk):
+    """Rates of vehicle i's closed-loop state with the held outputs and the time cache: writes ``dX[i]``
+    (``law``: the registered law's compiled functions, or None)."""
     x = X[i]
     dx = dX[i]
     gi = inputs.gains[i]
@@ -320,11 +377,8 @@ def vehicle_derivative(i, X, inputs, dc, rc, held, dX, wk):
     r = wk[L.WK_REF:L.WK_REF + L.NREF]
     reference_at(i, x, ci, held, rc, r)
     kind = ci[i, L.I_KIND]
-    pq = gi[L.G_PQ]
     for j in range(6):
-        e1, e2 = channel_errors(x, r, j)
-        dx[L.ZI + j] = integrator_rate_of_errors(kind, e1, e2, gi[L.G_SURF + j], gi[L.G_K2 + j], pq, gi[L.G_P],
-                                                 gi[L.G_Q], gi[L.G_A], gi[L.G_G1], gi[L.G_BS + j])
+        channel_state_rates(law, kind, x, r, j, gi, dx)
     # attitude command filter
     for a in range(2):
         base = L.FILT + L.FILT_STRIDE * a
@@ -497,6 +551,12 @@ def borrowed_inputs(inputs):
 
 @jit
 def run_one(state, inputs, schedule, recording, scratch, split):
+    """:func:`run_one_law` for runs whose vehicles fly built-in laws only (the ahead-of-time module's entry)."""
+    run_one_law(None, state, inputs, schedule, recording, scratch, split)
+
+
+@jit
+def run_one_law(law, state, inputs, schedule, recording, scratch, split):
     """Advance one run (bundles of :mod:`formflight.sim.bundles`) from global step ``schedule.k0``
     to ``schedule.k1`` (records at multiples of ``record_every``, k1 included if final).
 
@@ -519,6 +579,11 @@ def run_one(state, inputs, schedule, recording, scratch, split):
     the tape (slot ``split.tape_slot[i]`` >= 0), a later call simulates their followers with
     the leaders replayed from it. Every value a vehicle computes is then the one the whole
     run computes. A batch passes every role R_RUN, every slot -1 and an empty tape.
+
+    ``law`` is the registered law's ``(term, rates)`` as compiled C callbacks
+    (:meth:`formflight.control.registry.RegisteredLaw.compiled`) where a vehicle flies one, else
+    None: numba compiles one version for None (the built-in laws only, exactly the code without
+    this argument) and one for any pair of callbacks, which every registered law shares.
     """
     X, held, status, summ = borrow(state.x), borrow(state.held), borrow(state.status), borrow(state.summary)
     inputs = borrowed_inputs(inputs)
@@ -558,7 +623,7 @@ def run_one(state, inputs, schedule, recording, scratch, split):
             target = held if control else held_scratch
             for i in range(nv):
                 if role[i] == L.R_RUN:
-                    vehicle_update(i, X, inputs, dc[0], rc[0], target, aux, wk)
+                    vehicle_update(law, i, X, inputs, dc[0], rc[0], target, aux, wk)
             if control:
                 summarise(t, X, aux, summ, schedule.band, schedule.t_steady, role)
             if record:
@@ -592,7 +657,7 @@ def run_one(state, inputs, schedule, recording, scratch, split):
             rct = rc[tc]
             for i in range(nv):
                 if role[i] == L.R_RUN:
-                    vehicle_derivative(i, xs, inputs, dct, rct, held, dX, wk)
+                    vehicle_derivative(law, i, xs, inputs, dct, rct, held, dX, wk)
         if rk4:
             for i in range(nv):
                 for j in range(active[i]):
@@ -627,6 +692,12 @@ def record_held(held, aux):
 
 @jit
 def tracking_step(t_ref, h, vehicle, inputs):
+    """:func:`tracking_step_law` for a vehicle flying a built-in law (the ahead-of-time module's entry)."""
+    tracking_step_law(None, t_ref, h, vehicle, inputs)
+
+
+@jit
+def tracking_step_law(law, t_ref, h, vehicle, inputs):
     """One call of :meth:`formflight.sim.stepwise.TrackingController.update` on its one vehicle.
 
     ``vehicle`` is a :class:`formflight.sim.bundles.Stepwise`, ``inputs`` the vehicle's
@@ -643,14 +714,20 @@ def tracking_step(t_ref, h, vehicle, inputs):
     if h > 0.0:
         for j in range(dX.shape[1]):
             dX[0, j] = 0.0
-        vehicle_derivative(0, X, inputs, vehicle.disturbance, vehicle.reference, vehicle.held, dX, wk)
+        vehicle_derivative(law, 0, X, inputs, vehicle.disturbance, vehicle.reference, vehicle.held, dX, wk)
         for j in range(L.NPLANT, X.shape[1]):
             X[0, j] += h * dX[0, j]
-    vehicle_update(0, X, inputs, vehicle.disturbance, vehicle.reference, vehicle.held, vehicle.aux, wk)
+    vehicle_update(law, 0, X, inputs, vehicle.disturbance, vehicle.reference, vehicle.held, vehicle.aux, wk)
 
 
 @jit
 def run_range(b0, b1, state, inputs, schedule, recording, scratch, split):
+    """:func:`run_range_law` for batches of built-in laws only (the ahead-of-time module's entry)."""
+    run_range_law(None, b0, b1, state, inputs, schedule, recording, scratch, split)
+
+
+@jit
+def run_range_law(law, b0, b1, state, inputs, schedule, recording, scratch, split):
     """Advance runs b0 to b1 - 1 of a batch, one after another, on the calling thread; runs that
     diverged are left as they are.
 
@@ -661,7 +738,7 @@ def run_range(b0, b1, state, inputs, schedule, recording, scratch, split):
     """
     for b in range(b0, b1):
         if state.status[b, 0] == L.S_OK:
-            run_one(RunState(state.x[b], state.held[b], state.status[b], state.summary[b]),
+            run_one_law(law, RunState(state.x[b], state.held[b], state.status[b], state.summary[b]),
                     Inputs(inputs.true_params[b], inputs.model_params[b], inputs.settings, inputs.gains[b],
                            inputs.reference[b], inputs.disturbance[b], inputs.sampled),
                     schedule, Recording(recording.state[b], recording.aux[b]),

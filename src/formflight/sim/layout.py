@@ -17,12 +17,14 @@ index       content
 43-45       integral of the formation error e_m, for s_m of (54)
 46-48       formation super-twisting integrator z_m of (55)
 49-54       formation output filter: [v_x, v_y, w] each (y0, y1)
+55-60       a registered law's second state z2 per channel (its first is z, 24-29)
 ==========  =====================================================
 """
 
 # The model's rows (vehicle parameters P_*, reference axis R_*, disturbance segment D_*) and the
 # laws' codes, named here too so that the kernel reads every index from this one module.
 from ..control.gains import K_FNTSM, K_NSTSTSM, K_STSM, K_TSM  # noqa: F401
+from ..control.registry import K_REGISTERED, MAX_GAINS  # noqa: F401
 from ..model.rows import *  # noqa: F403
 
 # closed-loop state of one vehicle
@@ -40,7 +42,8 @@ POSE = 40
 IEM = 43
 ZM = 46
 UMF = 49
-NS = 55
+ZJ = 55  # a registered law's second state per channel (integrated only where the law keeps two)
+NS = 61
 NPLANT = 12
 
 # integer settings of one vehicle
@@ -89,7 +92,8 @@ G_U4MAX = 81
 G_TAU = 82  # actuator (motor) time constant, s; 0: ideal actuators
 G_P = 83  # NSTSTSM p1 as a float (0 for the other laws): the pow-free sign test of z'
 G_Q = 84  # NSTSTSM q1
-NG = 85
+G_LAW = 85  # a registered law's gains: MAX_GAINS per channel, channel j from G_LAW + MAX_GAINS j
+NG = G_LAW + 6 * MAX_GAINS
 
 # one vehicle's reference (the time cache's ``ref`` and the update's ``r``): a trajectory's
 # position, velocity and acceleration, then psi_d and its two rates

@@ -244,3 +244,21 @@ def forget() -> None:
     """Forget the kernels loaded so far (after a build, the next :func:`kernel` looks again)."""
     with _lock:
         _loaded.clear()
+
+
+@dataclass(frozen=True)
+class LawEntries:
+    """The JIT entry points for runs with a registered law (:mod:`formflight.control.registry`), each
+    taking the law's compiled ``(term, rates)`` first; the ahead-of-time module has none (its
+    functions are compiled for the built-in laws only)."""
+
+    run_one: Any
+    run_range: Any
+    tracking_step: Any
+
+
+def law_entries() -> LawEntries:
+    """The entry points of :class:`LawEntries` (importing numba and the kernel)."""
+    from . import kernel as jit_kernel
+
+    return LawEntries(jit_kernel.run_one_law, jit_kernel.run_range_law, jit_kernel.tracking_step_law)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.gains import ControllerConfig, FNTSMGains, NSTSTSMGains, STSMGains
+from ..control.registry import LawGains, RegisteredLaw
 from ..core.errors import ConfigError
 from ..model.params import Limits
 from ..model.rows import parameter_row
@@ -43,6 +44,9 @@ class Packed:
         Disturbance segments per channel (unused ones inactive: t0 = t1 = inf).
     dsamp : ndarray (2 n + 1, vehicles, 6)
         User disturbance functions sampled on the half-step grid (empty when there are none).
+    law : RegisteredLaw or None
+        The registered law some of the vehicles fly (:mod:`formflight.control.registry`), whose
+        compiled functions the kernel is handed; None where every vehicle flies a built-in law.
     """
 
     x0: np.ndarray
@@ -53,6 +57,18 @@ class Packed:
     ref: np.ndarray
     dist: np.ndarray
     dsamp: np.ndarray
+    law: RegisteredLaw | None = None
+
+
+def registered_law_of(s: Scenario) -> RegisteredLaw | None:
+    """The registered law the vehicles of ``s`` fly (None if they all fly built-in laws); a
+    ConfigError where they fly two (one kernel call takes one law's functions)."""
+    laws = {v.controller.kind.name: v.controller.kind for v in s.vehicles
+            if isinstance(v.controller.kind, RegisteredLaw)}
+    if len(laws) > 1:
+        raise ConfigError("vehicle.controller.kind", sorted(laws), "at most one registered law in one scenario "
+                          "(built-in laws may fly beside it)")
+    return next(iter(laws.values()), None)
 
 
 def controller_settings(controller: ControllerConfig, command_filter: CommandFilter, leader: int = -1,
@@ -72,11 +88,19 @@ def write_law_gains(controller: ControllerConfig, row: np.ndarray) -> None:
 
     The rows are shared by the four laws: ``G_SURF`` holds beta (NSTSTSM, TSM), c (STSM) or
     b (FNTSM); ``G_K1`` k1 (NSTSTSM, STSM), ka (FNTSM) or k (TSM); ``G_K2`` k2 or kb; ``G_K3``
-    k3 (NSTSTSM); ``G_PQ`` the surface exponent p1/q1 or p/q.
+    k3 (NSTSTSM); ``G_PQ`` the surface exponent p1/q1 or p/q. A registered law's gains go into
+    their own block, ``G_LAW + MAX_GAINS j + i`` for its gain i on channel j (the ``g`` its
+    functions get), and the shared rows hold zeros.
     """
     g = controller.gains
     z6 = (0.0,) * 6
-    if isinstance(g, NSTSTSMGains):
+    row[L.G_LAW:L.G_LAW + 6 * L.MAX_GAINS] = 0.0
+    if isinstance(g, LawGains):  # a registered law: its own block, channel by channel
+        for j in range(6):
+            values = g.channel(j)
+            row[L.G_LAW + L.MAX_GAINS * j:L.G_LAW + L.MAX_GAINS * j + len(values)] = values
+        surf, k1, k2, k3, pq, a, g1, r, eps = z6, z6, z6, z6, 1.0, 0.0, 0.0, 0.0, 0.0
+    elif isinstance(g, NSTSTSMGains):
         surf, k1, k2, k3, pq, a, g1, r, eps = g.beta, g.k1, g.k2, g.k3, g.p1 / g.q1, 0.0, 0.0, 0.0, 0.0
     elif isinstance(g, STSMGains):
         surf, k1, k2, k3, pq, a, g1, r, eps = g.c, g.k1, g.k2, z6, 1.0, 0.0, 0.0, 0.0, 0.0
@@ -232,7 +256,7 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
                 for k, seg in enumerate(d.segments):
                     dist[b, i, j, k] = segment_row(seg)
     dsamp = sample_functions(scenarios)
-    return Packed(x0, pp, mp, ci, g, ref, dist, dsamp)
+    return Packed(x0, pp, mp, ci, g, ref, dist, dsamp, registered_law_of(s0))
 
 
 def sample_functions(scenarios: Sequence[Scenario]) -> np.ndarray:

@@ -61,6 +61,7 @@ STATE_NAMES = (
     + [f"formation.integral_e_m.{c}" for c in ("lam_x", "lam_y", "psi")]
     + [f"formation.z_m.{c}" for c in ("lam_x", "lam_y", "psi")]
     + [f"formation.output_filter.{c}.{k}" for c in ("v_x", "v_y", "w") for k in ("y0", "y1")]
+    + [f"controller.z2.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]
 )
 
 

@@ -17,6 +17,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..control.gains import ControllerConfig
+from ..control.registry import RegisteredLaw
 from ..core.errors import ConfigError
 from ..core.validation import finite, nonnegative, positive
 from ..model.params import PAPER, Limits, VehicleParams
@@ -143,6 +144,10 @@ class TrackingController:
         self._x[0, :L.NPLANT] = x
         vehicle = Stepwise(self._x, self._held, self._aux, self._dx, self._dc, self._rc, self._role, self._wk)
         inputs = Inputs(self._mp, self._mp, self._ci, self._g, rows, self._dist, self._dsamp)  # the model is the plant
-        loader.kernel().tracking_step(float(t_ref), h, vehicle, inputs)
+        kind = self.config.kind
+        if isinstance(kind, RegisteredLaw):  # numba's JIT, handed the law's compiled functions
+            loader.law_entries().tracking_step(kind.compiled(), float(t_ref), h, vehicle, inputs)
+        else:
+            loader.kernel().tracking_step(float(t_ref), h, vehicle, inputs)
         self._t = float(t)
         return self._held[0, L.H_U:L.H_U + 4].copy()
