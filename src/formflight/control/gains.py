@@ -16,11 +16,9 @@ import numpy as np
 from ..core.errors import ConfigError, closest
 from ..core.validation import odd_int, positive, vector
 from ..model.observers import ObserverGains
+from .codes import K_FNTSM, K_NSTSTSM, K_STSM, K_TSM  # the kernel's codes of the laws (ControllerKind.code)
 from .registry import LawGains, RegisteredLaw, registered_names
 from .registry import registered as registered_law
-
-#: The integer code of each law in the compiled kernel (:attr:`ControllerKind.code`).
-K_NSTSTSM, K_STSM, K_FNTSM, K_TSM = range(4)
 
 
 class ControllerKind(enum.StrEnum):

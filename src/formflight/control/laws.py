@@ -33,7 +33,7 @@ import math
 
 from ..core.jit import jit, jit_inline
 from ..model.signed_powers import sig, sig_band, sign_band, st_term
-from .gains import K_FNTSM, K_NSTSTSM, K_STSM
+from .codes import K_FNTSM, K_NSTSTSM, K_STSM
 
 # --------------------------------------------------------------------------- laws
 

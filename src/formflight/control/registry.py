@@ -53,13 +53,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..core.errors import ConfigError, closest
+from .codes import K_REGISTERED, MAX_GAINS, MAX_STATES
 
-#: The integer code of a registered law in the compiled kernel (after the built-in laws' 0-3).
-K_REGISTERED = 4
-#: States a registered law may keep per channel (the kernel's z and z2 of each channel).
-MAX_STATES = 2
-#: Gains a registered law may take per channel.
-MAX_GAINS = 8
 #: The built-in law names, which no registered law may take.
 BUILT_IN = ("nststsm", "stsm", "fntsm", "tsm")
 _NAME = re.compile(r"^[a-z][a-z0-9_-]{0,39}$")
@@ -299,7 +294,9 @@ def _compile(law_name: str, role: str, fn: Callable):
             except RuntimeError as err:  # no file to cache beside (a function typed in at a prompt)
                 if "cannot cache" not in str(err):
                     raise
-                return numba.cfunc(sig, **opts)(fn)
+            except ImportError:  # cached from the same file imported under another module name
+                pass
+            return numba.cfunc(sig, **opts)(fn)
     except numba.core.errors.NumbaError as err:
         raise ConfigError(f"law {law_name}: {role}", getattr(fn, "__name__", fn),
                           f"a function numba can compile in nopython mode as {role}(e1, e2, z1, z2, g) -> two "

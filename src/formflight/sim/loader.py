@@ -259,6 +259,9 @@ class LawEntries:
 
 def law_entries() -> LawEntries:
     """The entry points of :class:`LawEntries` (importing numba and the kernel)."""
+    from ..control.registry import quiet_first_class_functions
     from . import kernel as jit_kernel
+
+    quiet_first_class_functions()  # numba notes the pair of functions' type as experimental at each call
 
     return LawEntries(jit_kernel.run_one_law, jit_kernel.run_range_law, jit_kernel.tracking_step_law)
