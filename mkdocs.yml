@@ -29,6 +29,7 @@ nav:
   - Home: index.md
   - Equations: equations.md
   - Scenario files: scenarios.md
+  - Comparing your law: comparing-your-law.md
   - Reproduction report: reproduction/REPORT.md
   - Outputs: outputs.md
   - Performance: performance.md

@@ -35,6 +35,7 @@ TARGETS = {
     "warm_start_s": 2.0,
     "batch1000_peak_rss_mb": 2048,
     "figures_extra_s": 3.0,
+    "registered_law_time_ratio": 1.15,
 }
 
 
@@ -148,6 +149,37 @@ def bench_formation(quick: bool) -> dict:
                     "followers on their own threads (followers a chunk behind, reading the leader from a tape)",
             **t, "vehicle_steps": vs, "vehicle_steps_per_s": vs / t["median_s"],
             "one_thread": {**one, "vehicle_steps_per_s": vs / one["median_s"]}}
+
+
+def bench_registered_law(quick: bool) -> dict:
+    """A registered copy of the STSM law (benchmarks/registered_stsm.py) against the built-in STSM:
+    experiment 1 (20 s, dt = 5e-4) on the calling thread, and a 100-run batch on both cores (both
+    laws' batches run on the scalar kernel), each alternated with the built-in's."""
+    import registered_stsm  # noqa: F401  (registers "stsm-registered")
+    from formflight.scenarios.files import load
+    from formflight.study.experiment import with_kind
+
+    base = load("paper-circle").scenario
+    single = {k: with_kind(base, k) for k in ("stsm", "stsm-registered")}
+    runs = {k: [with_kind(s, k) for s in monte_carlo(20 if quick else 100)] for k in single}
+    out = {}
+    for what, go in (("single", lambda k: ff.simulate(single[k], threads=1)),
+                     ("batch", lambda k: ff.simulate_batch(runs[k]))):
+        for k in single:
+            go(k)  # warm-up (the registered law's kernel compiles once, into numba's cache)
+        ts = {k: [] for k in single}
+        for _ in range(3 if quick else 7):
+            for k in single:
+                t = time.perf_counter()
+                go(k)
+                ts[k].append(time.perf_counter() - t)
+        sp = {k: spread(v) for k, v in ts.items()}
+        out[what] = {**sp, "ratio": sp["stsm-registered"]["median_s"] / sp["stsm"]["median_s"]}
+    a, b = ff.simulate(single["stsm"], threads=1), ff.simulate(single["stsm-registered"], threads=1)
+    same = bool(np.array_equal(a.state[:, :, :55], b.state[:, :, :55]) and np.array_equal(a.aux, b.aux))
+    return {"what": "experiment 1 (paper-circle, 20 s, dt = 5e-4, RK4) under the built-in STSM law and under the same "
+                    f"law registered from Python; and a {len(next(iter(runs.values())))}-run Monte-Carlo batch (20 s, "
+                    "dt = 1e-3) of each", **out, "bit_identical": same}
 
 
 def bench_batch(quick: bool) -> dict:
@@ -510,6 +542,15 @@ def write(results: dict, out: Path) -> None:
              f"(compilation included), second {c['jit_warm_no_figures_s']:.1f} s.\n")
     mem = results["memory"]
     L.append(f"## 6. Memory\n\n{mem['what']}: {mem['peak_rss_mb']:.0f} MB.\n")
+    rl = results.get("registered_law")
+    if rl:
+        rows = "\n".join(f"| {what} | {rl[what]['stsm']['median_s']:.3f} [{rl[what]['stsm']['min_s']:.3f}-"
+                         f"{rl[what]['stsm']['max_s']:.3f}] | {rl[what]['stsm-registered']['median_s']:.3f} "
+                         f"[{rl[what]['stsm-registered']['min_s']:.3f}-{rl[what]['stsm-registered']['max_s']:.3f}] | "
+                         f"{rl[what]['ratio']:.3f} |" for what in ("single", "batch"))
+        L.append(f"## 7. A law of your own\n\n{rl['what']}, alternated. The two runs agree to the last bit: "
+                 f"{'yes' if rl['bit_identical'] else '**no**'}.\n\n| run | built-in STSM (s) | registered STSM (s) | "
+                 f"ratio |\n|---|---|---|---|\n{rows}\n")
     p = results["profile"]
     L.append("## Profile of one vehicle-step\n")
     L.append(f"- NSTSTSM circle, RK4, dt = 1e-3 (minimum of 7 interleaved runs of each variant): "
@@ -602,7 +643,7 @@ def main() -> None:
            "speed_index_before": python_speed_index()}
     steps = [("formation", lambda: bench_formation(a.quick)), ("batch", lambda: bench_batch(a.quick)),
              ("reference", lambda: bench_reference(a.quick)), ("rotorpy", lambda: bench_rotorpy(a.quick)),
-             ("crazyflow", lambda: bench_crazyflow(a.quick)),
+             ("crazyflow", lambda: bench_crazyflow(a.quick)), ("registered_law", lambda: bench_registered_law(a.quick)),
              ("cold_start", bench_cold_start), ("memory", bench_memory), ("profile", bench_profile)]
     for name, fn in steps:
         print(f"benchmark: {name} ...", file=sys.stderr, flush=True)
@@ -639,6 +680,12 @@ def main() -> None:
                "met": extra <= TARGETS["figures_extra_s"]})
     tg.append({"what": "1000-run batch peak memory", "measured": f"{res['memory']['peak_rss_mb']:.0f} MB",
                "target": "<= 2048 MB", "met": res["memory"]["peak_rss_mb"] <= TARGETS["batch1000_peak_rss_mb"]})
+    rl = res["registered_law"]
+    worst = max(rl["single"]["ratio"], rl["batch"]["ratio"])
+    tg.append({"what": "a registered copy of STSM against the built-in, time ratio (one run; batch)",
+               "measured": f"{rl['single']['ratio']:.2f}; {rl['batch']['ratio']:.2f}",
+               "target": f"<= {TARGETS['registered_law_time_ratio']:.2f}",
+               "met": worst <= TARGETS["registered_law_time_ratio"]})
     res["targets"] = tg
     write(res, Path(a.out))
     print((Path(a.out) / "RESULTS.md").read_text())

@@ -108,12 +108,13 @@ def invalid(node: Any):
         wrong_length = st.lists(good, max_size=8).filter(lambda v: len(v) != node.n)
         return st.one_of(wrong_place, wrong_length, st.text(max_size=3), st.booleans())
     if isinstance(node, Str):
-        names = st.text(max_size=6).filter(lambda s: not node.choices or s not in node.choices)
-        return st.one_of(st.integers(), st.floats(allow_nan=False), st.booleans(), names if node.choices else st.nothing())
+        names = st.text(max_size=6).filter(lambda s: not node.options() or s not in node.options())
+        return st.one_of(st.integers(), st.floats(allow_nan=False), st.booleans(),
+                         names if node.options() else st.nothing())
     if isinstance(node, Bool):
         return st.one_of(st.integers(), st.text(max_size=4), st.floats(allow_nan=False))
     if isinstance(node, StrList):
-        return st.one_of(st.text(max_size=3), st.lists(st.text(max_size=4).filter(lambda s: s not in node.choices),
+        return st.one_of(st.text(max_size=3), st.lists(st.text(max_size=4).filter(lambda s: s not in node.options()),
                                                        min_size=1, max_size=3))
     raise AssertionError(f"no strategy for {node!r}")
 
@@ -189,7 +190,7 @@ def valid(node: Any):
         elem = _magnitudes(node.lo, None, node.lo_open, False)
         return st.one_of(elem, st.lists(elem, min_size=node.n, max_size=node.n))
     if isinstance(node, Str):
-        return st.sampled_from(node.choices) if node.choices else st.text(min_size=1, max_size=6)
+        return st.sampled_from(node.options()) if node.options() else st.text(min_size=1, max_size=6)
     if isinstance(node, Bool):
         return st.booleans()
     raise AssertionError(f"no strategy for {node!r}")

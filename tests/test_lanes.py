@@ -234,8 +234,8 @@ def test_lane_derivative_and_update_equal_the_scalar_functions():
         for b in range(X.shape[0]):
             run = Inputs(inputs.true_params[b], inputs.model_params[b], inputs.settings, inputs.gains[b],
                          inputs.reference[b], inputs.disturbance[b], inputs.sampled)
-            kernel.vehicle_derivative(0, X[b], run, dc[b], rc[b], held[b], dX[b], wk)
-            kernel.vehicle_update(0, X[b], run, dc[b], rc[b], held[b], aux[b], wk)
+            kernel.vehicle_derivative(None, 0, X[b], run, dc[b], rc[b], held[b], dX[b], wk)
+            kernel.vehicle_update(None, 0, X[b], run, dc[b], rc[b], held[b], aux[b], wk)
 
     @njit(error_model="numpy", fastmath={"contract"})
     def lane(Z):

@@ -111,6 +111,6 @@ def test_kernel_plant_rows_equal_plant_rhs():
         fill_time_cache(0.3, 0, inputs, dc, rc, np.full(len(p.ci), L.R_RUN))
         dc[0] = rng.normal(size=6)
         dx = np.zeros_like(x)
-        vehicle_derivative(0, x, inputs, dc, rc, held, dx, np.empty(L.NWK))
+        vehicle_derivative(None, 0, x, inputs, dc, rc, held, dx, np.empty(L.NWK))
         want = plant_rhs(x[0, :12], held[0, :4], dc[0], plant)
         np.testing.assert_allclose(dx[0, :12], want, rtol=1e-12, atol=1e-12)

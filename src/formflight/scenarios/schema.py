@@ -117,6 +117,10 @@ class Str:
     doc: str = ""
     choices: tuple[str, ...] | Callable[[], tuple[str, ...]] | None = None
 
+    def options(self) -> tuple[str, ...] | None:
+        """The allowed strings now (None: any string)."""
+        return _options(self.choices)
+
     def allowed(self) -> str:
         options = _options(self.choices)
         return f"one of {list(options)}" if options else "a string"
@@ -152,6 +156,10 @@ class StrList:
     doc: str = ""
     choices: tuple[str, ...] | Callable[[], tuple[str, ...]] | None = None
     unique: bool = False
+
+    def options(self) -> tuple[str, ...] | None:
+        """The allowed strings now (None: any string)."""
+        return _options(self.choices)
 
     def check(self, path: str, v: object) -> Any:
         options = _options(self.choices)
