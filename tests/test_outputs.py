@@ -220,3 +220,24 @@ def test_an_interrupt_as_the_series_thread_starts_still_waits_for_it(tmp_path, m
         outputs.write_run(study, sf, tmp_path / "d", figures=False)
     time.sleep(0.5)  # (were the thread still running, it would write now)
     assert _leftovers(tmp_path, keep="") == []
+
+
+@pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGINT], ids=lambda s: s.name)
+def test_a_signal_whose_exception_surfaces_as_another_still_exits_with_its_status(tmp_path, monkeypatch, sig):
+    """A library that catches the signal's exception and fails in its cleanup (matplotlib gave "ValueError:
+    Invalid bounding box" for a SIGHUP while it drew; an extension module cut in its initialisation an
+    ImportError for a SIGINT) used to turn the signal into an internal error (exit 4)."""
+
+    def metrics_cut_by_a_signal(*args, **kwargs):
+        try:
+            os.kill(os.getpid(), sig)
+            time.sleep(5)  # the handler raises at the next bytecode
+        finally:
+            raise ValueError("Invalid bounding box")  # replaces the signal's exception
+
+    monkeypatch.setattr(outputs, "study_metrics", metrics_cut_by_a_signal)
+    res = CliRunner().invoke(main, ["run", "paper-circle", "--t-final", "0.2", "--no-figures", "--out",
+                                    str(tmp_path / "out")])
+    assert res.exit_code == 128 + sig, res.output
+    assert "nothing was left behind" in res.output and "internal error" not in res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

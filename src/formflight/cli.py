@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -29,6 +30,7 @@ FIGURES_SECONDS = 3.0  # the figure set, about (make bench: within 3 s of the ru
 EXIT_STATUS = {"success": 0, "diverged": 1, "bad input or usage": 2, "environment failed": 3, "internal error": 4,
                "hung up (SIGHUP)": 129, "interrupted (SIGINT)": 130, "terminated (SIGTERM)": 143}
 DEBUG_ENV = "FORMFLIGHT_DEBUG"
+STOP_OUTCOME = {"SIGINT": "interrupted", "SIGTERM": "terminated", "SIGHUP": "hung up"}
 
 
 class _Fail(click.ClickException):
@@ -43,7 +45,7 @@ class _Group(click.Group):
     docstring); ``CliRunner`` and the console script both go through :meth:`main`."""
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
-        from .study.outputs import EnvironmentFailure, Terminated
+        from .study.outputs import EnvironmentFailure, Terminated, signal_received
 
         argv = list(sys.argv[1:] if args is None else args)
         debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
@@ -51,6 +53,12 @@ class _Group(click.Group):
         def fail(status: int, line: str):
             click.echo(f"formflight: {line}", err=True)
             sys.exit(status)
+
+        def stopped() -> None:  # a signal's exception that surfaced as another one: the signal's status
+            sig = signal_received()
+            if sig is not None and not debug:
+                name = signal.Signals(sig).name
+                fail(128 + sig, f"{STOP_OUTCOME.get(name, 'stopped')} ({name}); nothing was left behind")
 
         try:
             status = super().main(argv, prog_name, complete_var, standalone_mode=False, **extra)
@@ -67,18 +75,22 @@ class _Group(click.Group):
         except Terminated as t:
             fail(128 + t.signum, f"{t.outcome} ({t}); nothing was left behind")
         except EnvironmentFailure as e:
+            stopped()
             if debug:
                 raise
             fail(3, f"error: {e}")
         except MemoryError:
+            stopped()
             if debug:
                 raise
             fail(3, "error: out of memory (see the size check: `formflight run --help`, --max-memory)")
         except OSError as e:
+            stopped()
             if debug:
                 raise
             fail(3, f"error: {e.filename or ''}{': ' if e.filename else ''}{e.strerror or e}")
         except Exception as e:  # a bug: one line, the traceback on request
+            stopped()
             if debug:
                 raise
             fail(4, f"internal error: {type(e).__name__}: {e} (run with --debug for the traceback, and report it)")

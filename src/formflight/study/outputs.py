@@ -149,11 +149,26 @@ CLEANUP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
 
 _pending: list[int] = []  # signals received while an output folder is written (see raise_pending)
+_received: list[int] = []  # every stopping signal received while one was written, kept after it (signal_received)
 
 
 def _raise_terminated(signum, frame):
     _pending.append(signum)  # kept: an exception raised inside a finaliser is printed and dropped
+    _received.append(signum)
     raise Terminated(signum)
+
+
+def _raise_interrupt(signum, frame):
+    _received.append(signum)
+    raise KeyboardInterrupt
+
+
+def signal_received() -> int | None:
+    """The first stopping signal (SIGINT, SIGTERM, SIGHUP) received while an output folder was being
+    written, or None. The exception a signal raises can surface as another one (a library that
+    catches it and fails in its cleanup, an extension module cut in its initialisation): the
+    command line asks this to exit with the signal's status all the same."""
+    return _received[0] if _received else None
 
 
 def raise_pending() -> None:
@@ -171,7 +186,10 @@ def terminations_raise():
         yield
         return
     _pending.clear()
+    _received.clear()
     previous = {s: signal.signal(s, _raise_terminated) for s in CLEANUP_SIGNALS}
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # Python's own: noted, then as always
+        previous[signal.SIGINT] = signal.signal(signal.SIGINT, _raise_interrupt)
     try:
         yield
         raise_pending()
