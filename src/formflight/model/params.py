@@ -106,6 +106,13 @@ class Limits:
         Bound on |u2|, |u3| (N; torques are ``l u2``, ``l u3``).
     yaw_torque_max : float
         Bound on |u4|, N m.
+    rotor_thrust_max : float
+        Thrust of each of four rotors in the plus configuration, N (inf: no rotors modelled). When
+        finite, the commands pass, after the bounds above, through
+        :func:`formflight.model.rotors.prioritized_inputs`: the inputs the rotors can give, roll and
+        pitch first, then thrust, then yaw.
+    drag_to_thrust : float
+        The propellers' drag-torque to thrust ratio kappa, m (yaw torque ``kappa (f1 - f2 + f3 - f4)``).
     """
 
     tilt_max: float = math.radians(60.0)
@@ -114,6 +121,8 @@ class Limits:
     thrust_max: float = math.inf
     roll_pitch_input_max: float = math.inf
     yaw_torque_max: float = math.inf
+    rotor_thrust_max: float = math.inf
+    drag_to_thrust: float = 0.016
 
     def __post_init__(self) -> None:
         tilt = positive("limits.tilt_max", self.tilt_max)
@@ -121,9 +130,10 @@ class Limits:
             raise ConfigError("limits.tilt_max", self.tilt_max, "0 < tilt_max < pi/2 rad")
         positive("limits.uz_floor", self.uz_floor)
         nonnegative("limits.thrust_min", self.thrust_min)
-        for name in ("thrust_max", "roll_pitch_input_max", "yaw_torque_max"):
+        for name in ("thrust_max", "roll_pitch_input_max", "yaw_torque_max", "rotor_thrust_max"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v) or v <= 0:
                 raise ConfigError(f"limits.{name}", v, "a number > 0 (inf for no limit)")
         if self.thrust_max <= self.thrust_min:
             raise ConfigError("limits.thrust_max", self.thrust_max, f"> thrust_min = {self.thrust_min}")
+        positive("limits.drag_to_thrust", self.drag_to_thrust)

@@ -135,6 +135,10 @@ _limits = Table({
     "thrust_min": Num(0.0, unit="N", lo=0), "thrust_max": Num(math.inf, unit="N", lo=0, lo_open=True, allow_inf=True),
     "roll_pitch_input_max": Num(math.inf, "|u2|, |u3| bound", "N", lo=0, lo_open=True, allow_inf=True),
     "yaw_torque_max": Num(math.inf, "|u4| bound", "N m", lo=0, lo_open=True, allow_inf=True),
+    "rotor_thrust_max": Num(math.inf, "thrust of each of four rotors (plus configuration); finite: the commands the "
+                            "rotors can give, roll and pitch first, then thrust, then yaw", "N", lo=0, lo_open=True,
+                            allow_inf=True),
+    "drag_to_thrust": Num(0.016, "the propellers' drag-torque to thrust ratio kappa", "m", lo=0, lo_open=True),
 })
 
 _vehicle = Table({
@@ -453,7 +457,8 @@ def _build_vehicle(path: str, v: dict[str, Any]) -> VehicleSpec:
     lim = v["limits"]
     tilt = _wrap(f"{path}.limits", lambda: math.radians(finite("tilt_max_deg", lim["tilt_max_deg"])))
     limits = _wrap(f"{path}.limits", lambda: Limits(tilt, lim["uz_floor"], lim["thrust_min"], lim["thrust_max"],
-                                                    lim["roll_pitch_input_max"], lim["yaw_torque_max"]))
+                                                    lim["roll_pitch_input_max"], lim["yaw_torque_max"],
+                                                    lim["rotor_thrust_max"], lim["drag_to_thrust"]))
     ref = _reference_from(v["reference"])
     if follower is None and ref is None:
         raise ConfigError(f"{path}.reference", "missing", "a reference table for a vehicle without follower")

@@ -37,6 +37,7 @@ from ..model.dynamics import (
 )
 from ..model.formation import formation_drift_terms, relative_position, to_body_frame, to_inertial_frame
 from ..model.observers import observer_rates
+from ..model.rotors import prioritized_inputs
 from ..model.trajectories import axis_eval
 from . import layout as L
 from .bundles import Inputs, Recording, RunState, Scratch
@@ -257,7 +258,8 @@ def vehicle_update(law, i, X, inputs, dc, rc, held, aux, wk):
 
     Order: the formation law (54)-(55) (followers), the reference, the position
     rows of (34) (or a baseline) giving ``[ux, uy, uz]``, attitude extraction (4),
-    the attitude rows giving ``u2, u3, u4``; limits applied last.
+    the attitude rows giving ``u2, u3, u4``; limits applied last (the bounds of each input, then, with
+    rotors, the inputs they can give: :func:`formflight.model.rotors.prioritized_inputs`).
     """
     x = X[i]
     p = inputs.model_params[i]
@@ -294,6 +296,9 @@ def vehicle_update(law, i, X, inputs, dc, rc, held, aux, wk):
         lim = gi[L.G_U23MAX] if a < 2 else gi[L.G_U4MAX]
         hi[L.H_U + 1 + a] = saturate(u, -lim, lim)
         ai[L.A_S + j] = s
+    if gi[L.G_FMAX] < math.inf:  # four rotors: what they can give, roll and pitch first
+        hi[L.H_U], hi[L.H_U + 1], hi[L.H_U + 2], hi[L.H_U + 3] = prioritized_inputs(
+            hi[L.H_U], hi[L.H_U + 1], hi[L.H_U + 2], hi[L.H_U + 3], gi[L.G_FMAX], gi[L.G_KAPPA])
     for a in range(4):
         ai[L.A_U + a] = hi[L.H_U + a]
     for a in range(3):

@@ -91,7 +91,9 @@ G_U4MAX = 81
 G_TAU = 82  # actuator (motor) time constant, s; 0: ideal actuators
 G_P = 83  # NSTSTSM p1 as a float (0 for the other laws): the pow-free sign test of z'
 G_Q = 84  # NSTSTSM q1
-G_LAW = 85  # a registered law's gains: MAX_GAINS per channel, channel j from G_LAW + MAX_GAINS j
+G_FMAX = 85  # thrust of each of four rotors, N (inf: no rotors; formflight.model.rotors)
+G_KAPPA = 86  # the propellers' drag-torque to thrust ratio, m
+G_LAW = 87  # a registered law's gains: MAX_GAINS per channel, channel j from G_LAW + MAX_GAINS j
 NG = G_LAW + 6 * MAX_GAINS
 
 # one vehicle's reference (the time cache's ``ref`` and the update's ``r``): a trajectory's

@@ -133,6 +133,7 @@ def write_filters_and_limits(command_filter: CommandFilter, limits: Limits, actu
     row[L.G_TILT], row[L.G_UZF] = limits.tilt_max, limits.uz_floor
     row[L.G_U1MIN], row[L.G_U1MAX] = limits.thrust_min, limits.thrust_max
     row[L.G_U23MAX], row[L.G_U4MAX] = limits.roll_pitch_input_max, limits.yaw_torque_max
+    row[L.G_FMAX], row[L.G_KAPPA] = limits.rotor_thrust_max, limits.drag_to_thrust
     row[L.G_TAU] = actuator_lag
 
 

@@ -23,12 +23,12 @@ from .outputs import dump_json, staging, study_figures, study_metrics
 RULES = ("equal-gains", "equal-peak", "equal-rms")
 FORMATION_BAND = 1e-3  # the band on s_m of the "with bands" runs (equations.md)
 
-# A vehicle of Table 1's mass with the actuators four rotors give it (box limits on each channel):
-# thrust at most twice hover (a thrust-to-weight ratio of 2, usual for a 2 kg multirotor), so each
-# rotor gives at most F = m g / 2; |u2|, |u3| at most F (one rotor full, its opposite off: a torque
-# of l F = 1.96 N m on Table 1's 0.2 m arm); |u4| at most 2 kappa F with an assumed propeller
-# drag-to-thrust ratio kappa = 0.016 m (two rotors full). The rotor-level mixer with a stated
-# priority (roll and pitch first) is the next step (the issue on flying for real).
+# A vehicle of Table 1's mass with the actuators four rotors give it: thrust at most twice hover (a
+# thrust-to-weight ratio of 2, usual for a 2 kg multirotor), so each rotor gives at most F = m g / 2
+# (9.8 N); |u2|, |u3| at most F (one rotor full, its opposite off: a torque of l F = 1.96 N m on
+# Table 1's 0.2 m arm); |u4| at most 2 kappa F with an assumed propeller drag-to-thrust ratio
+# kappa = 0.016 m (two rotors full). Within these bounds, the four rotors give what they can of
+# the command, roll and pitch first, then thrust, then yaw (formflight.model.rotors).
 THRUST_TO_WEIGHT = 2.0
 DRAG_TO_THRUST_M = 0.016
 
@@ -41,7 +41,9 @@ def actuator_limits(sf) -> dict[str, float]:
         rotor = THRUST_TO_WEIGHT * hover / 4
         out |= {f"vehicle.{v.name}.limits.thrust_max": THRUST_TO_WEIGHT * hover,
                 f"vehicle.{v.name}.limits.roll_pitch_input_max": rotor,
-                f"vehicle.{v.name}.limits.yaw_torque_max": 2 * DRAG_TO_THRUST_M * rotor}
+                f"vehicle.{v.name}.limits.yaw_torque_max": 2 * DRAG_TO_THRUST_M * rotor,
+                f"vehicle.{v.name}.limits.rotor_thrust_max": rotor,
+                f"vehicle.{v.name}.limits.drag_to_thrust": DRAG_TO_THRUST_M}
     return out
 SENS_DT = (1e-3, 5e-4, 2.5e-4)
 SENS_WN = (50.0, 100.0, 200.0)
@@ -460,8 +462,10 @@ def _limited_section(claims: list[dict], limited, unlimited_runs: list[dict]) ->
            f"(roll and pitch torque <= {lim1.roll_pitch_input_max * e1l.scenario.vehicles[0].params.arm_length:.3g} "
            f"N m on the {e1l.scenario.vehicles[0].params.arm_length:g} m arm), |u4| <= {lim1.yaw_torque_max:.3g} N m "
            f"(an assumed drag-to-thrust ratio of {DRAG_TO_THRUST_M:g} m); experiment 2 the same "
-           f"(thrust <= {lim2.thrust_max:.3g} N). Each channel is clipped on its own (box limits); no rotor "
-           "mixer yet. Files: claims.limited.json, metrics/*.limited.json.\n"]
+           f"(thrust <= {lim2.thrust_max:.3g} N). Within these bounds the four rotors (plus configuration, "
+           f"{lim1.rotor_thrust_max:.3g} N each) give what they can of the command, roll and pitch first, then "
+           "thrust, then yaw (`formflight.model.rotors.prioritized_inputs`). Files: claims.limited.json, "
+           "metrics/*.limited.json.\n"]
     status = [f"{r['label']} ({rule}): {r['message']}" for rule, runs in e1l_runs.items() for r in runs
               if r["status"] != "ok"]
     status += [f"experiment 2: {r['message']}" for r in e2l_doc["runs"] if r["status"] != "ok"]
