@@ -75,7 +75,7 @@ def whole_derivative(S, H, DC, RC, inputs, reps):
     sink = 0.0
     for _ in range(reps):
         for k in range(S.shape[0]):
-            kernel.vehicle_derivative(0, S[k], inputs, DC[k], RC[k], H[k], dX, wk)
+            kernel.vehicle_derivative(None, 0, S[k], inputs, DC[k], RC[k], H[k], dX, wk)
             sink += dX[0, L.DHAT]
     return sink
 
@@ -158,7 +158,7 @@ def whole_update(S, H, DC, RC, inputs, reps):
     sink = 0.0
     for _ in range(reps):
         for k in range(S.shape[0]):
-            kernel.vehicle_update(0, S[k], inputs, DC[k], RC[k], held, aux, wk)
+            kernel.vehicle_update(None, 0, S[k], inputs, DC[k], RC[k], held, aux, wk)
             sink += held[0, L.H_U]
     return sink
 
