@@ -28,6 +28,7 @@ from .model.dynamics import plant_rhs
 from .model.observers import ObserverGains
 from .model.params import CRAZYFLIE, PAPER, Limits, VehicleParams, preset
 from .model.trajectories import Axis, Reference, circle, hover, s_curve
+from .scenarios import files as _scenario_files  # noqa: F401  (names and paths for from_scenario)
 from .sim.config import CommandFilter, Integrator, Scenario, SimConfig, VehicleSpec
 from .sim.engine import simulate, simulate_batch
 from .sim.result import BatchResult, SimResult

@@ -37,6 +37,7 @@ from ..model import disturbances as D
 from ..model.observers import ObserverGains
 from ..model.params import Limits, VehicleParams, preset
 from ..model.trajectories import Axis, Reference, circle, hover, s_curve
+from ..sim import stepwise
 from ..sim.config import MAX_DT, CommandFilter, Scenario, SimConfig, VehicleSpec
 from .schema import REQUIRED, Bool, Either, Kinded, Num, Str, StrList, Table, TableList, Vec
 
@@ -470,3 +471,7 @@ def _build_vehicle(path: str, v: dict[str, Any]) -> VehicleSpec:
                        velocity=v["velocity"], rates=v["rates"],
                        disturbance=_disturbance_from(f"{path}.disturbance", v["disturbance"]), limits=limits,
                        actuator_lag=v["actuator_lag"])
+
+
+# TrackingController.from_scenario takes names and paths through this module's loader
+stepwise.set_scenario_loader(lambda name_or_path: load(name_or_path).scenario)

@@ -12,13 +12,14 @@ order of the call period, not to round-off.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+import os
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
 from ..control.gains import ControllerConfig
 from ..control.registry import RegisteredLaw
-from ..core.errors import ConfigError
+from ..core.errors import ConfigError, closest
 from ..core.validation import finite, nonnegative, positive
 from ..model.params import PAPER, Limits, VehicleParams
 from ..model.rows import parameter_row
@@ -26,7 +27,7 @@ from ..model.trajectories import Reference
 from . import layout as L
 from . import loader
 from .bundles import Inputs, Stepwise
-from .config import CommandFilter
+from .config import CommandFilter, Scenario
 from .packing import (
     controller_settings,
     controller_start,
@@ -36,9 +37,37 @@ from .packing import (
     write_law_gains,
 )
 
+#: Turns a shipped scenario's name or a file's path into its Scenario; set by
+#: :mod:`formflight.scenarios.files` when it is imported (which ``import formflight`` does).
+_scenario_loader: Callable[[str], Scenario] | None = None
+
+
+def set_scenario_loader(load: Callable[[str], Scenario]) -> None:
+    """Let :meth:`TrackingController.from_scenario` take names and paths (the scenario files' loader)."""
+    global _scenario_loader
+    _scenario_loader = load
+
 
 class TrackingController:
-    """One quadrotor's cascade (position law, (4), command filter, attitude law, observer).
+    """One quadrotor's cascade (position law, (4), command filter, attitude law, observer), called once
+    per control period by another simulator or a vehicle.
+
+    Conventions (those of :mod:`formflight.model.dynamics`):
+
+    - **state**, 12 values: position ``x, y, z`` (m, inertial frame, z up), Euler angles
+      ``phi, theta, psi`` (rad, roll, pitch, yaw), velocity ``x', y', z'`` (m/s, inertial) and the
+      **Euler-angle rates** ``phi', theta', psi'`` (rad/s; the paper's model uses them in place of
+      body rates: a vehicle that measures body rates converts them first);
+    - **returned command** ``[u1, u2, u3, u4]``: total thrust u1 (N), roll and pitch inputs u2, u3
+      (N: the torques are ``l u2``, ``l u3`` with l the arm length) and yaw torque u4 (N m);
+      :meth:`update_wrench` gives ``(thrust, tau_x, tau_y, tau_z)`` in N and N m instead;
+    - **reference**: a :class:`formflight.model.trajectories.Reference` (the trajectory as a
+      function of time), or a mapping for the current instant with ``position`` (3, m) and
+      optionally ``velocity`` (3, m/s), ``acceleration`` (3, m/s^2), ``psi`` (rad), ``psi_rate``
+      (rad/s), ``psi_acc`` (rad/s^2), missing ones 0.
+
+    :meth:`from_scenario` builds the controller of one vehicle of a scenario exactly as the
+    scenario configures it.
 
     Parameters
     ----------
@@ -88,6 +117,55 @@ class TrackingController:
         self._dx = np.zeros((1, L.NS))
         self.reset()
 
+    @classmethod
+    def from_scenario(cls, scenario: Scenario | str | os.PathLike, vehicle: str | None = None,
+                      max_gap: float = 1.0) -> TrackingController:
+        """The step-by-step controller of one vehicle as a scenario configures it: its law, gains,
+        observer and bands, its nominal model (``VehicleSpec.model``, else its parameters), its
+        limits and actuator model (``actuator_lag``), the scenario's command filter. Its reference
+        is in :attr:`reference`, the scenario's control period in :attr:`control_period` (s).
+
+        Parameters
+        ----------
+        scenario : Scenario, ScenarioFile, str or path
+            A scenario, a loaded scenario file, a shipped scenario's name or a ``.toml`` path.
+        vehicle : str, optional
+            The vehicle's name; may be left out when the scenario has one vehicle.
+        max_gap : float
+            As for the constructor.
+
+        Raises
+        ------
+        ConfigError
+            An unknown vehicle, or a follower (its reference comes from the formation law (54)-(55),
+            which runs across vehicles, not in one vehicle's controller).
+        """
+        if isinstance(scenario, (str, os.PathLike)):
+            if _scenario_loader is None:
+                raise ConfigError("scenario", str(scenario), "a Scenario (import formflight.scenarios.files to "
+                                  "load names and paths)")
+            scenario = _scenario_loader(str(scenario))
+        elif isinstance(getattr(scenario, "scenario", None), Scenario):  # a loaded scenario file
+            scenario = scenario.scenario
+        if not isinstance(scenario, Scenario):
+            raise ConfigError("scenario", type(scenario).__name__, "a Scenario, a scenario file, a shipped "
+                              "scenario's name or a .toml path")
+        names = [v.name for v in scenario.vehicles]
+        if vehicle is None:
+            if len(names) != 1:
+                raise ConfigError("vehicle", None, f"one of {names} (the scenario has {len(names)} vehicles)")
+            vehicle = names[0]
+        if vehicle not in names:
+            raise ConfigError("vehicle", vehicle, f"one of {names}", closest(str(vehicle), names))
+        v = scenario.vehicles[names.index(vehicle)]
+        if v.follower is not None:
+            raise ConfigError("vehicle", vehicle, "a vehicle with its own reference (a follower's comes from the "
+                              "formation law (54)-(55), across vehicles, not from its own controller)")
+        ctrl = cls(v.controller, v.model_params, v.limits, scenario.sim.command_filter, v.actuator_lag, max_gap)
+        ctrl.reference = v.reference
+        ctrl.control_period = scenario.sim.control_period
+        return ctrl
+
     def reset(self) -> None:
         """Clear the internal states; the next call initialises the observer at the measured velocity."""
         self._x = np.zeros((1, L.NS))
@@ -124,7 +202,22 @@ class TrackingController:
         return taylor_reference_rows(p, v, a, psi)[None], 0.0  # an expansion about the current time
 
     def update(self, t: float, state: np.ndarray, reference: Reference | Mapping) -> np.ndarray:
-        """Advance to time t with the measured 12-state and return ``[u1, u2, u3, u4]``."""
+        """Advance to time t (s) with the measured 12-state and return ``[u1, u2, u3, u4]`` to hold
+        until the next call (the class docstring gives the orders and units).
+
+        Parameters
+        ----------
+        t : float
+            Time, s; at least the previous call's and at most ``max_gap`` after it.
+        state : array (12,)
+            ``[x, y, z, phi, theta, psi, x', y', z', phi', theta', psi']``.
+        reference : Reference or mapping
+
+        Returns
+        -------
+        ndarray (4,)
+            ``u1`` (N), ``u2, u3`` (N; torques ``l u2, l u3``), ``u4`` (N m).
+        """
         t = finite("t", t)
         x = np.asarray(state, dtype=float)
         if x.shape != (12,) or not np.all(np.isfinite(x)):
@@ -151,3 +244,10 @@ class TrackingController:
             loader.kernel().tracking_step(float(t_ref), h, vehicle, inputs)
         self._t = float(t)
         return self._held[0, L.H_U:L.H_U + 4].copy()
+
+    def update_wrench(self, t: float, state: np.ndarray, reference: Reference | Mapping) -> np.ndarray:
+        """:meth:`update`, returned as the body wrench ``(thrust, tau_x, tau_y, tau_z)``: ``u1`` (N),
+        ``l u2``, ``l u3`` (N m, l the model's arm length) and ``u4`` (N m)."""
+        u = self.update(t, state, reference)
+        arm = self.params.arm_length
+        return np.array([u[0], arm * u[1], arm * u[2], u[3]])
