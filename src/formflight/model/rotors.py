@@ -23,6 +23,8 @@ all of that stays possible. Every step has a closed form (no iteration), and the
 
 from __future__ import annotations
 
+import math
+
 from ..core.jit import jit_inline
 
 
@@ -66,3 +68,92 @@ def prioritized_inputs(u1, u2, u3, u4, f_max, kappa):
     if lo <= yaw <= hi:
         return t, r, p, u4
     return t, r, p, kappa * min(max(yaw, lo), hi)
+
+
+def mixer_matrix(configuration: str, arm_length: float, drag_to_thrust: float):
+    """The matrix M of four rotors' thrusts to the body wrench, ``[T, tau_x, tau_y, tau_z] = M f``.
+
+    Rotor i sits at ``l (cos a_i, sin a_i, 0)`` in the body frame (z up) and pushes ``f_i`` along
+    body z, so that
+
+    .. math::
+        T = \\sum_i f_i, \\quad \\tau_x = l \\sum_i f_i \\sin a_i, \\quad
+        \\tau_y = -l \\sum_i f_i \\cos a_i, \\quad \\tau_z = \\kappa \\sum_i s_i f_i,
+
+    with the angles ``a_i`` and drag-torque signs ``s_i`` of the layout
+    (:data:`formflight.model.params.CONFIGURATIONS`, ``"x"`` or ``"+"``) and kappa = k_m / k_f.
+
+    Returns
+    -------
+    ndarray (4, 4)
+    """
+    import numpy as np
+
+    from .params import CONFIGURATIONS
+
+    angles, spins = CONFIGURATIONS[configuration]
+    return np.array([[1.0] * 4,
+                     [arm_length * np.sin(a) for a in angles],
+                     [-arm_length * np.cos(a) for a in angles],
+                     [drag_to_thrust * s for s in spins]])
+
+
+@jit_inline
+def prioritized_rotor_thrusts(thrust, tau_x, tau_y, tau_z, minv, f_lo, f_hi, out):
+    """Rotor thrusts within ``[f_lo, f_hi]`` for the wrench ``(thrust, tau_x, tau_y, tau_z)`` through
+    the inverse mixer ``minv`` (the inverse of :func:`mixer_matrix`), into ``out`` (4,); returns
+    True when the wrench had to give way.
+
+    Priority, each step in closed form: with ``f = thrust a + r + tau_z c`` (``a, c`` the first
+    and last columns of ``minv``, ``r`` the roll and pitch torques' share):
+
+    1. roll and pitch: when the spread ``max r - min r`` exceeds ``f_hi - f_lo``, both torques are
+       scaled down together (the torque's direction kept) until it fits;
+    2. collective thrust: clipped to the range in which every ``thrust a_i + r_i`` is in bounds;
+    3. yaw: ``tau_z`` clipped to the range in which every rotor stays in bounds (it holds 0).
+    """
+    r0 = minv[0, 1] * tau_x + minv[0, 2] * tau_y
+    r1 = minv[1, 1] * tau_x + minv[1, 2] * tau_y
+    r2 = minv[2, 1] * tau_x + minv[2, 2] * tau_y
+    r3 = minv[3, 1] * tau_x + minv[3, 2] * tau_y
+    spread = max(max(r0, r1), max(r2, r3)) - min(min(r0, r1), min(r2, r3))
+    span = f_hi - f_lo
+    limited = False
+    if spread > span:
+        k = span / spread
+        r0 *= k
+        r1 *= k
+        r2 *= k
+        r3 *= k
+        limited = True
+    t_lo = -math.inf
+    t_hi = math.inf
+    for i in range(4):
+        ri = r0 if i == 0 else (r1 if i == 1 else (r2 if i == 2 else r3))
+        a = minv[i, 0]
+        t_lo = max(t_lo, (f_lo - ri) / a)
+        t_hi = min(t_hi, (f_hi - ri) / a)
+    t = thrust
+    if t < t_lo or t > t_hi:
+        t = min(max(t, t_lo), t_hi)
+        limited = True
+    y_lo = -math.inf
+    y_hi = math.inf
+    for i in range(4):
+        ri = r0 if i == 0 else (r1 if i == 1 else (r2 if i == 2 else r3))
+        base = t * minv[i, 0] + ri
+        out[i] = base
+        c = minv[i, 3]
+        if c > 0.0:
+            y_lo = max(y_lo, (f_lo - base) / c)
+            y_hi = min(y_hi, (f_hi - base) / c)
+        elif c < 0.0:
+            y_lo = max(y_lo, (f_hi - base) / c)
+            y_hi = min(y_hi, (f_lo - base) / c)
+    y = tau_z
+    if y < y_lo or y > y_hi:
+        y = min(max(y, y_lo), y_hi)
+        limited = True
+    for i in range(4):
+        out[i] = min(max(out[i] + y * minv[i, 3], f_lo), f_hi)  # the clip only absorbs round-off
+    return limited

@@ -50,3 +50,24 @@ def parameter_row(params) -> list[float]:
     kd, kt = params.drag_translational, params.drag_rotational
     return [m, g, l, ix, iy, iz, kd, kt, 1.0 / m, kd / m, (iy - iz) / ix, (iz - ix) / iy, (ix - iy) / iz,
             kt / ix, kt / iy, kt / iz, l / ix, l / iy, 1.0 / iz]
+
+
+# the full rigid body's state (formflight.model.rigid_body): position and velocity (inertial,
+# z up), the attitude quaternion (w, x, y, z; body to inertial), body rates, four rotor speeds
+F_POS, F_VEL, F_QUAT, F_RATE, F_ROTOR = 0, 3, 6, 10, 13
+NF = 17
+
+# the full rigid body's parameter row: mass, gravity, inertia, the paper's drags (the
+# translational one only without rotor drag), the rotors, the mixer M and its inverse
+B_M, B_G, B_IX, B_IY, B_IZ, B_KD, B_KT = range(7)
+B_ROTORS = 7  # 1.0: rotor speeds are the inputs; 0.0: the wrench is applied as commanded
+B_KF = 8  # thrust coefficient k_f
+B_KRD = 9  # rotor drag k_rd
+B_JR = 10  # rotor inertia J_r
+B_TAU = 11  # motor time constant
+B_WMIN = 12
+B_WMAX = 13
+B_MIX = 14  # 16: the mixer M (row-major): wrench = M f
+B_MINV = 30  # 16: its inverse
+B_SPIN = 46  # 4: each rotor's spin sign s_i (that of its drag torque on the body)
+NB = 50

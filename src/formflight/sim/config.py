@@ -155,6 +155,57 @@ class SimConfig:
 MAX_ACTUATOR_LAG = 1.0  # s: a motor slower than this is no quadrotor's
 
 
+class Plant(enum.StrEnum):
+    """The plant a vehicle flies on."""
+
+    PAPER = "paper"  # the paper's model (1)-(2), integrated with the controller (formflight.sim.kernel)
+    RIGID_BODY = "rigid-body"  # quaternion rigid body, rotors, sensors, sampled control (formflight.sim.flight)
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """What the controller measures of a vehicle on the full rigid body (``plant = "rigid-body"``).
+
+    Each control update reads the paper's 12-state of the true state plus zero-mean Gaussian noise
+    (seeded by the scenario's seed), taken ``delay`` seconds (whole control periods) before.
+
+    Attributes
+    ----------
+    position_noise : float
+        Standard deviation on x, y, z, m.
+    velocity_noise : float
+        On x', y', z', m/s.
+    angle_noise : float
+        On phi, theta, psi, rad.
+    rate_noise : float
+        On phi', theta', psi', rad/s.
+    delay : float
+        Measurement delay, s: a whole number of control periods.
+    """
+
+    position_noise: float = 0.0
+    velocity_noise: float = 0.0
+    angle_noise: float = 0.0
+    rate_noise: float = 0.0
+    delay: float = 0.0
+
+    def __post_init__(self) -> None:
+        for n in ("position_noise", "velocity_noise", "angle_noise", "rate_noise", "delay"):
+            object.__setattr__(self, n, nonnegative(f"sensors.{n}", getattr(self, n)))
+
+    @property
+    def ideal(self) -> bool:
+        return not any((self.position_noise, self.velocity_noise, self.angle_noise, self.rate_noise, self.delay))
+
+    def delay_updates(self, control_period: float) -> int:
+        """The delay in control periods (an error unless it is a whole number of them)."""
+        n = self.delay / control_period
+        if abs(n - round(n)) > 1e-6 * max(1.0, n):
+            raise ConfigError("sensors.delay", self.delay, f"a whole number of control periods of "
+                              f"{control_period:g} s")
+        return int(round(n))
+
+
 def _vec3(name: str, v: Sequence[float]) -> tuple[float, float, float]:
     if isinstance(v, (str, bytes)) or np.ndim(v) != 1 or len(v) != 3:
         raise ConfigError(name, v, "three numbers")
@@ -186,6 +237,11 @@ class VehicleSpec:
         [u1, u2, u3, u4] (motor dynamics); 0 (default, the paper) for ideal actuators. The
         lagged actuator starts at hover thrust m g and zero torques, and the observer is fed
         its output (the wrench the rotors deliver), not the command.
+    plant : Plant
+        ``"paper"`` (default): the paper's model (1)-(2); ``"rigid-body"``: the full rigid body with
+        the parameters' rotors, flown by the sampled controller (:mod:`formflight.sim.flight`).
+    sensors : Sensors
+        Measurement noise and delay (the rigid-body plant only).
     """
 
     name: str
@@ -201,6 +257,8 @@ class VehicleSpec:
     disturbance: tuple[Disturbance, ...] = (NONE,) * 6
     limits: Limits = field(default_factory=Limits)
     actuator_lag: float = 0.0
+    plant: Plant = Plant.PAPER
+    sensors: Sensors = field(default_factory=Sensors)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -215,6 +273,17 @@ class VehicleSpec:
             raise ConfigError(f"vehicle.{self.name}.actuator_lag", self.actuator_lag,
                               f"a time constant >= 0 and <= {MAX_ACTUATOR_LAG:g} s")
         object.__setattr__(self, "actuator_lag", lag)
+        try:
+            object.__setattr__(self, "plant", Plant(self.plant))
+        except ValueError:
+            names = [p.value for p in Plant]
+            raise ConfigError(f"vehicle.{self.name}.plant", self.plant, f"one of {names}",
+                              closest(str(self.plant), names)) from None
+        if not isinstance(self.sensors, Sensors):
+            raise ConfigError(f"vehicle.{self.name}.sensors", self.sensors, "a Sensors")
+        if self.plant is Plant.PAPER and not self.sensors.ideal:
+            raise ConfigError(f"vehicle.{self.name}.sensors", self.sensors, "no noise or delay on the paper's "
+                              "plant (its controller is integrated with it); plant = 'rigid-body' for sensors")
         if self.follower is None and self.reference is None:
             raise ConfigError(f"vehicle.{self.name}.reference", None,
                               "a Reference for a vehicle without a leader")

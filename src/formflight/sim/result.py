@@ -96,6 +96,8 @@ class SimResult:
         update (available even when recording is decimated): convergence time per axis
         (band ``sim.summary_band``), steady max/RMS of the position error norm from
         ``sim.steady_from``, roll/pitch steady max, peak thrust and inputs.
+    rotor_speeds : ndarray (n, V, 4) or None
+        The rotor speeds (rad/s) of a flight on the full rigid body (:mod:`formflight.sim.flight`).
     """
 
     time: np.ndarray
@@ -109,6 +111,7 @@ class SimResult:
     arm_lengths: np.ndarray = field(default_factory=lambda: np.zeros(0))
     diverged_at: float | None = None
     summary: dict = field(default_factory=dict)
+    rotor_speeds: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -132,6 +135,8 @@ class SimResult:
     def signal(self, name: str, vehicle: str | int = 0) -> np.ndarray:
         """The signal ``name`` of one vehicle, shape ``(n, width)`` (see :data:`SIGNALS`, :data:`DERIVED`)."""
         i = self._index(vehicle)
+        if name == "rotor_speeds" and self.rotor_speeds is not None:
+            return self.rotor_speeds[:, i, :]
         if name in SIGNALS:
             src, k, w, _, _ = SIGNALS[name]
             arr = self.state if src == "state" else self.aux
@@ -161,13 +166,16 @@ class SimResult:
         if every == 1:
             return self
         sl = slice(None, None, int(every))
-        return dataclasses.replace(self, time=self.time[sl], state=self.state[sl], aux=self.aux[sl])
+        return dataclasses.replace(self, time=self.time[sl], state=self.state[sl], aux=self.aux[sl],
+                                   rotor_speeds=None if self.rotor_speeds is None else self.rotor_speeds[sl])
 
     def columns(self) -> dict[str, np.ndarray]:
         """Flat columns ``"<vehicle>.<signal>.<component>"`` plus ``"time"``."""
         cols: dict[str, np.ndarray] = {"time": self.time}
         for v in self.vehicles:
-            for name, spec in list(SIGNALS.items()) + [(k, (None, 0, 0, u, c)) for k, (u, c) in DERIVED.items()]:
+            extra = [("rotor_speeds", (None, 0, 0, "rad/s", ("1", "2", "3", "4")))] if self.rotor_speeds is not None else []
+            for name, spec in (list(SIGNALS.items()) + [(k, (None, 0, 0, u, c)) for k, (u, c) in DERIVED.items()]
+                               + extra):
                 comps = spec[4]
                 arr = self.signal(name, v)
                 for j, c in enumerate(comps):
