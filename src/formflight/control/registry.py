@@ -145,6 +145,8 @@ def _vector6(name: str, v: object) -> tuple[float, ...]:
 
 
 _registry: dict[str, RegisteredLaw] = {}
+#: Laws shipped with the package, registered the first time they are named (their modules' ``register``).
+SHIPPED: dict[str, str] = {"pd": "formflight.control.pd"}
 _lock = threading.RLock()
 
 
@@ -243,16 +245,20 @@ def unregister_law(name: str) -> None:
 def registered(name: str, field_name: str = "law") -> RegisteredLaw:
     """The law registered under ``name``."""
     law = _registry.get(name) if isinstance(name, str) else None
+    if law is None and name in SHIPPED:
+        import importlib
+
+        law = importlib.import_module(SHIPPED[name]).register()
     if law is None:
-        names = sorted(_registry)
-        raise ConfigError(field_name, name, f"a registered law ({names if names else 'none is registered'})",
+        names = registered_names()
+        raise ConfigError(field_name, name, f"a registered law ({list(names)})",
                           closest(str(name), names))
     return law
 
 
 def registered_names() -> tuple[str, ...]:
-    """The names of the registered laws, sorted."""
-    return tuple(sorted(_registry))
+    """The names of the registered laws and the shipped ones (:data:`SHIPPED`), sorted."""
+    return tuple(sorted(set(_registry) | set(SHIPPED)))
 
 
 # --------------------------------------------------------------------------- compiling

@@ -38,7 +38,7 @@ from ..model.observers import ObserverGains
 from ..model.params import Limits, VehicleParams, preset
 from ..model.trajectories import Axis, Reference, circle, hover, s_curve
 from ..sim import stepwise
-from ..sim.config import MAX_DT, CommandFilter, Scenario, SimConfig, VehicleSpec
+from ..sim.config import MAX_DT, CommandFilter, Scenario, Sensors, SimConfig, VehicleSpec
 from .schema import REQUIRED, Bool, Either, Kinded, Num, Str, StrList, Table, TableList, Vec
 
 KINDS = tuple(k.value for k in ControllerKind)  # the built-in laws; kind_names() adds the registered ones
@@ -158,6 +158,19 @@ _vehicle = Table({
     "limits": _limits,
     "actuator_lag": Num(0.0, "first-order motor lag between command and delivered thrust/torques (0: ideal)", "s",
                         lo=0, hi=1),
+    "actuator_model": Str("none", "'rotors': the controller's actuator model from the preset's rotors (their motor "
+                          "lag as actuator_lag, their thrust and drag in limits)", ("none", "rotors")),
+    "plant": Str("paper", "'paper': the model (1)-(2); 'rigid-body': quaternion rigid body with the preset's "
+                 "rotors, sampled control, sensors", ("paper", "rigid-body")),
+    "sensors": Table({"position_noise": Num(0.0, "noise standard deviation on x, y, z", "m", lo=0),
+                      "velocity_noise": Num(0.0, "on the velocity", "m/s", lo=0),
+                      "angle_noise": Num(0.0, "on phi, theta, psi", "rad", lo=0),
+                      "rate_noise": Num(0.0, "on the Euler rates", "rad/s", lo=0),
+                      "delay": Num(0.0, "measurement delay, whole control periods", "s", lo=0)},
+                     "what the controller measures (plant 'rigid-body' only)"),
+    "model_error": Table({"mass": Num(0.0, "the controller's mass off by this fraction", lo=-0.9, hi=10),
+                          "inertia": Num(0.0, "its inertia off by this fraction", lo=-0.9, hi=10)},
+                         "parameter mismatch: the controller's model is model (or params) scaled by 1 + error"),
 })
 
 _sim = Table({
@@ -448,6 +461,23 @@ def _build_vehicle(path: str, v: dict[str, Any]) -> VehicleSpec:
     name = v["name"]
     params = _params_from(f"{path}.params", v["params"])
     model = _params_from(f"{path}.model", v["model"])
+    err = v["model_error"]
+    if err["mass"] or err["inertia"]:
+        base = model or params
+        model = _wrap(f"{path}.model_error", lambda: base.replace(
+            mass=base.mass * (1 + err["mass"]), inertia=tuple(i * (1 + err["inertia"]) for i in base.inertia)))
+    lim = dict(v["limits"])
+    lag = v["actuator_lag"]
+    if v["actuator_model"] == "rotors":
+        rotors = params.rotors
+        if rotors is None:
+            raise ConfigError(f"{path}.actuator_model", "rotors", "a params preset with rotors (e.g. 'crazyflie')")
+        if lag:
+            raise ConfigError(f"{path}.actuator_lag", lag, "unset with actuator_model = 'rotors' (the rotors' motor "
+                              f"time constant, {rotors.motor_time_constant:g} s, is the lag)")
+        lag = rotors.motor_time_constant
+        lim["rotor_thrust_max"] = rotors.thrust_max
+        lim["drag_to_thrust"] = rotors.drag_to_thrust
     follower = None
     if v["follower"] is not None:
         f = v["follower"]
@@ -455,7 +485,6 @@ def _build_vehicle(path: str, v: dict[str, Any]) -> VehicleSpec:
         gains = _wrap(f"{path}.follower.gains", lambda: FormationGains(fg["c_m"], fg["k_m1"], fg["k_m2"], fg["k_m3"],
                                                                        fg["band"]))
         follower = FollowerSpec(f["leader"], f["lam_x"], f["lam_y"], f["psi_rel"], f["dz"], gains)
-    lim = v["limits"]
     tilt = _wrap(f"{path}.limits", lambda: math.radians(finite("tilt_max_deg", lim["tilt_max_deg"])))
     limits = _wrap(f"{path}.limits", lambda: Limits(tilt, lim["uz_floor"], lim["thrust_min"], lim["thrust_max"],
                                                     lim["roll_pitch_input_max"], lim["yaw_torque_max"],
@@ -470,7 +499,8 @@ def _build_vehicle(path: str, v: dict[str, Any]) -> VehicleSpec:
                        reference=ref, follower=follower, position=v["position"], attitude=v["attitude"],
                        velocity=v["velocity"], rates=v["rates"],
                        disturbance=_disturbance_from(f"{path}.disturbance", v["disturbance"]), limits=limits,
-                       actuator_lag=v["actuator_lag"])
+                       actuator_lag=lag, plant=v["plant"],
+                       sensors=_wrap(f"{path}.sensors", lambda: Sensors(**v["sensors"])))
 
 
 # TrackingController.from_scenario takes names and paths through this module's loader

@@ -22,7 +22,7 @@ from ..core.errors import ConfigError
 from . import layout as L
 from . import loader
 from .bundles import Inputs, Recording, RunState, Schedule, Scratch, Split
-from .config import Integrator, Scenario, to_plain
+from .config import Integrator, Plant, Scenario, to_plain
 from .packing import Packed, pack
 from .result import STATE_NAMES, STATUS_TEXT, BatchResult, SimResult
 from .threads import run_on_daemons
@@ -134,6 +134,15 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
         bands, the linear command filter) and has at least ``LANES`` runs. ``False``: the scalar
         kernel; ``True``: the lanes, or a ConfigError saying why the batch does not qualify.
     """
+    if any(v.plant is Plant.RIGID_BODY for s in scenarios for v in s.vehicles):  # sampled control, own loop
+        from .flight import simulate_flight
+
+        runs = []
+        for k, s in enumerate(scenarios):
+            runs.append(simulate_flight(s))
+            if progress is not None:
+                progress((k + 1) / len(scenarios))
+        return BatchResult(runs, kernel="flight")
     packed = pack(scenarios)
     s0 = scenarios[0]
     check_size(len(scenarios), len(s0.vehicles), s0.sim)  # before the recordings are allocated

@@ -227,6 +227,9 @@ def simulate_flight(scenario):
     from .result import SimResult
 
     for v in scenario.vehicles:
+        if v.plant != "rigid-body":
+            raise ConfigError(f"vehicle.{v.name}.plant", v.plant, "'rigid-body' like the scenario's other vehicles "
+                              "(one plant per scenario)")
         if v.follower is not None:
             raise ConfigError(f"vehicle.{v.name}.plant", v.plant, "the paper's plant for a formation (the "
                               "full rigid body flies vehicles with their own reference)")

@@ -330,7 +330,8 @@ class BatchResult:
 
     ``kernel`` says which compiled loop advanced them: ``"scalar"`` (:func:`formflight.sim.kernel.run_one`,
     one run at a time) or ``"lanes"`` (:mod:`formflight.sim.lanes`, several runs per SIMD instruction;
-    the same equations and integrator, equal to the scalar kernel to round-off).
+    the same equations and integrator, equal to the scalar kernel to round-off), or ``"flight"``
+    (:mod:`formflight.sim.flight`: the full rigid body, one vehicle at a time).
     """
 
     runs: list[SimResult]
