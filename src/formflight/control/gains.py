@@ -14,7 +14,7 @@ from typing import Protocol, Union
 import numpy as np
 
 from ..core.errors import ConfigError, closest
-from ..core.validation import odd_int, positive, vector
+from ..core.validation import nonnegative, odd_int, positive, vector
 from ..model.observers import ObserverGains
 from .codes import K_FNTSM, K_NSTSTSM, K_STSM, K_TSM  # the kernel's codes of the laws (ControllerKind.code)
 from .registry import LawGains, RegisteredLaw, registered_names
@@ -279,6 +279,26 @@ def time_scaled(gains: NSTSTSMGains, lam: float) -> NSTSTSMGains:
                         k2=tuple(k / lam**3 for k in gains.k2), k3=gains.k3, p1=gains.p1, q1=gains.q1)
 
 
+
+
+def rotor_time_scale(motor_time_constant: float) -> tuple[float, float]:
+    """The time scale of the NSTSTSM gains and the command filter's natural frequency for rotors
+    whose motors lag by ``motor_time_constant`` (s): ``lam = max(1, 35 tau_m)`` to 0.1 (for
+    :func:`time_scaled`) and ``wn = min(100, 4.3 / tau_m)`` rad/s to 5 rad/s
+    (:class:`formflight.sim.config.CommandFilter`).
+
+    An empirical rule, fitted on the Crazyflie's 72 ms motors (lam = 2.5, wn = 60 rad/s: the sweep
+    in docs/flying.md); with ideal motors it gives the paper's law as it is (lam = 1, wn = 100).
+
+    Returns
+    -------
+    tuple of float
+        ``(lam, wn)``.
+    """
+    tau = nonnegative("motor_time_constant", motor_time_constant)
+    if tau == 0.0:
+        return 1.0, 100.0
+    return max(1.0, round(35.0 * tau, 1)), min(100.0, 5.0 * round(4.3 / tau / 5.0))
 
 
 class Controller(Protocol):

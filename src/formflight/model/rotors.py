@@ -104,56 +104,61 @@ def prioritized_rotor_thrusts(thrust, tau_x, tau_y, tau_z, minv, f_lo, f_hi, out
     the inverse mixer ``minv`` (the inverse of :func:`mixer_matrix`), into ``out`` (4,); returns
     True when the wrench had to give way.
 
-    Priority, each step in closed form: with ``f = thrust a + r + tau_z c`` (``a, c`` the first
-    and last columns of ``minv``, ``r`` the roll and pitch torques' share):
+    For layouts whose rotors share the thrust equally (``minv[i, 0] = a``) and the yaw torque with
+    equal and opposite shares (``minv[i, 3] = +c`` for the rotors P, ``-c`` for the others N), as the
+    X and + layouts do: with ``r_i`` the roll and pitch torques' share of rotor i,
+    ``f_i = a T + r_i + c_i tau_z``. Writing ``A = a T + c tau_z`` (rotors P) and ``B = a T - c tau_z``
+    (rotors N), each must lie in ``[f_lo - min r, f_hi - max r]`` over its rotors. Priority, each step
+    in closed form:
 
-    1. roll and pitch: when the spread ``max r - min r`` exceeds ``f_hi - f_lo``, both torques are
-       scaled down together (the torque's direction kept) until it fits;
-    2. collective thrust: clipped to the range in which every ``thrust a_i + r_i`` is in bounds;
-    3. yaw: ``tau_z`` clipped to the range in which every rotor stays in bounds (it holds 0).
+    1. roll and pitch: when the spread ``max r - min r`` over P or over N exceeds ``f_hi - f_lo``,
+       both torques are scaled down together (the torque's direction kept) until they fit;
+    2. collective thrust: the nearest to the command for which some yaw torque keeps every rotor in
+       range, ``2 a T in [A_lo + B_lo, A_hi + B_hi]``;
+    3. yaw: the nearest to the command within what is left,
+       ``c tau_z in [max(A_lo - a T, a T - B_hi), min(A_hi - a T, a T - B_lo)]``.
+
+    A wrench the rotors can give is returned as it is (and not reported as limited when it is outside
+    by no more than ``1e-12 (f_hi - f_lo)``, round-off of the mixer).
     """
-    r0 = minv[0, 1] * tau_x + minv[0, 2] * tau_y
-    r1 = minv[1, 1] * tau_x + minv[1, 2] * tau_y
-    r2 = minv[2, 1] * tau_x + minv[2, 2] * tau_y
-    r3 = minv[3, 1] * tau_x + minv[3, 2] * tau_y
-    spread = max(max(r0, r1), max(r2, r3)) - min(min(r0, r1), min(r2, r3))
+    a = minv[0, 0]
+    c = abs(minv[0, 3])
     span = f_hi - f_lo
+    p_hi = -math.inf
+    p_lo = math.inf
+    n_hi = -math.inf
+    n_lo = math.inf
+    for i in range(4):
+        ri = minv[i, 1] * tau_x + minv[i, 2] * tau_y
+        out[i] = ri
+        if minv[i, 3] > 0.0:
+            p_hi = max(p_hi, ri)
+            p_lo = min(p_lo, ri)
+        else:
+            n_hi = max(n_hi, ri)
+            n_lo = min(n_lo, ri)
+    spread = max(p_hi - p_lo, n_hi - n_lo)
+    slack = 1e-12 * span
     limited = False
+    k = 1.0
     if spread > span:
         k = span / spread
-        r0 *= k
-        r1 *= k
-        r2 *= k
-        r3 *= k
-        limited = True
-    t_lo = -math.inf
-    t_hi = math.inf
+        limited = spread > span + slack
+    a_lo = f_lo - k * p_lo
+    a_hi = f_hi - k * p_hi
+    b_lo = f_lo - k * n_lo
+    b_hi = f_hi - k * n_hi
+    at = a * thrust
+    if 2.0 * at < a_lo + b_lo or 2.0 * at > a_hi + b_hi:
+        limited = limited or 2.0 * at < a_lo + b_lo - slack or 2.0 * at > a_hi + b_hi + slack
+        at = 0.5 * min(max(2.0 * at, a_lo + b_lo), a_hi + b_hi)
+    cy = c * tau_z
+    y_lo = max(a_lo - at, at - b_hi)
+    y_hi = min(a_hi - at, at - b_lo)
+    if cy < y_lo or cy > y_hi:
+        limited = limited or cy < y_lo - slack or cy > y_hi + slack
+        cy = min(max(cy, y_lo), y_hi)
     for i in range(4):
-        ri = r0 if i == 0 else (r1 if i == 1 else (r2 if i == 2 else r3))
-        a = minv[i, 0]
-        t_lo = max(t_lo, (f_lo - ri) / a)
-        t_hi = min(t_hi, (f_hi - ri) / a)
-    t = thrust
-    if t < t_lo or t > t_hi:
-        t = min(max(t, t_lo), t_hi)
-        limited = True
-    y_lo = -math.inf
-    y_hi = math.inf
-    for i in range(4):
-        ri = r0 if i == 0 else (r1 if i == 1 else (r2 if i == 2 else r3))
-        base = t * minv[i, 0] + ri
-        out[i] = base
-        c = minv[i, 3]
-        if c > 0.0:
-            y_lo = max(y_lo, (f_lo - base) / c)
-            y_hi = min(y_hi, (f_hi - base) / c)
-        elif c < 0.0:
-            y_lo = max(y_lo, (f_hi - base) / c)
-            y_hi = min(y_hi, (f_lo - base) / c)
-    y = tau_z
-    if y < y_lo or y > y_hi:
-        y = min(max(y, y_lo), y_hi)
-        limited = True
-    for i in range(4):
-        out[i] = min(max(out[i] + y * minv[i, 3], f_lo), f_hi)  # the clip only absorbs round-off
+        share = cy if minv[i, 3] > 0.0 else -cy
+        out[i] = min(max(at + k * out[i] + share, f_lo), f_hi)  # the clip only absorbs round-off
     return limited

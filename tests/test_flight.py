@@ -1,0 +1,222 @@
+"""The full rigid body, its rotors and sensors, and the flights of the crazyflie scenarios."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import formflight as ff
+from formflight.control.gains import rotor_time_scale
+from formflight.model import rows as R
+from formflight.model.rigid_body import (
+    body_rates,
+    euler_from_quaternion,
+    euler_rates,
+    quaternion_from_euler,
+    rigid_body_rates,
+    rigid_body_row,
+)
+from formflight.model.rotors import mixer_matrix, prioritized_rotor_thrusts
+from formflight.scenarios.files import load
+from formflight.sim.config import Sensors
+
+ROT = ff.CRAZYFLIE.rotors
+F_MAX = ROT.thrust_max
+unit = st.floats(0.0, 1.0)
+
+
+def _mixer(configuration):
+    return mixer_matrix(configuration, ff.CRAZYFLIE.arm_length, ROT.drag_to_thrust)
+
+
+@pytest.mark.parametrize("configuration", ["x", "+"])
+@settings(max_examples=60, deadline=None)
+@given(fractions=st.lists(unit, min_size=4, max_size=4))
+def test_rotor_thrusts_round_trip_through_the_mixer(configuration, fractions):
+    """Thrusts in range -> wrench (M f) -> thrusts (prioritized inverse): the same thrusts, untouched
+    (1e-12 N: round-off of a 4x4 inverse on thrusts of 0.15 N)."""
+    m = _mixer(configuration)
+    f = np.array(fractions) * F_MAX
+    out = np.empty(4)
+    limited = prioritized_rotor_thrusts(*(m @ f), np.linalg.inv(m), 0.0, F_MAX, out)
+    np.testing.assert_allclose(out, f, atol=1e-12)
+    assert not limited
+
+
+def test_the_plus_mixer_is_the_paper_inputs_layout():
+    """The + layout's thrust and yaw rows are those of formflight.model.rotors' plus inputs
+    (u1 = sum f, u4 = kappa (f1 - f2 + f3 - f4)), its torques l times the roll and pitch differences."""
+    m = mixer_matrix("+", 0.2, 0.016)
+    np.testing.assert_allclose(m, [[1, 1, 1, 1], [0, 0.2, 0, -0.2], [-0.2, 0, 0.2, 0],
+                                   [0.016, -0.016, 0.016, -0.016]], atol=1e-15)
+
+
+@pytest.mark.parametrize("configuration", ["x", "+"])
+@settings(max_examples=200, deadline=None)
+@given(t=st.floats(-0.5, 1.5), tx=st.floats(-2, 2), ty=st.floats(-2, 2), tz=st.floats(-3, 3))
+def test_saturation_respects_every_limit_and_the_priority(configuration, t, tx, ty, tz):
+    """Any wrench (up to twice what the rotors give): every thrust within [0, F]; roll and pitch kept
+    whenever the rotors can give them (else scaled together, direction kept); the thrust kept where some
+    yaw torque allows it; thrust or yaw changed only with a rotor at its limit. Tolerance 1e-9 of the
+    full-scale values (round-off of the closed forms)."""
+    m = _mixer(configuration)
+    minv = np.linalg.inv(m)
+    span = 4 * F_MAX
+    w = np.array([t * span, tx * ff.CRAZYFLIE.arm_length * F_MAX, ty * ff.CRAZYFLIE.arm_length * F_MAX,
+                  tz * ROT.drag_to_thrust * F_MAX])
+    out = np.empty(4)
+    prioritized_rotor_thrusts(*w, minv, 0.0, F_MAX, out)
+    assert np.all(out >= 0.0) and np.all(out <= F_MAX)
+    got = m @ out
+    r = minv[:, 1:3] @ w[1:3]
+    tol = 1e-9
+    if r.max() - r.min() <= F_MAX:
+        np.testing.assert_allclose(got[1:3], w[1:3], atol=tol * F_MAX)
+        a = minv[:, 0]
+        if np.all(a * w[0] + r >= 0) and np.all(a * w[0] + r <= F_MAX):
+            assert abs(got[0] - w[0]) <= tol * span
+    else:  # scaled together: the same direction, less of it
+        k = np.dot(got[1:3], w[1:3]) / np.dot(w[1:3], w[1:3])
+        assert 0 < k < 1
+        np.testing.assert_allclose(got[1:3], k * w[1:3], atol=tol * F_MAX)
+    at_bound = np.any((out <= tol * F_MAX) | (out >= F_MAX * (1 - tol)))
+    if abs(got[0] - w[0]) > tol * span or abs(got[3] - w[3]) > tol * ROT.drag_to_thrust * F_MAX:
+        assert at_bound  # the thrust or the yaw gave way only where a rotor is at its limit
+
+
+angle = st.floats(-1.4, 1.4)
+
+
+@settings(max_examples=100, deadline=None)
+@given(phi=st.floats(-3.0, 3.0), theta=angle, psi=st.floats(-3.0, 3.0))
+def test_euler_angles_round_trip_through_the_quaternion(phi, theta, psi):
+    """Z-Y-X angles -> quaternion -> angles (1e-9 rad: asin near |theta| = 1.4 loses digits)."""
+    back = euler_from_quaternion(*quaternion_from_euler(phi, theta, psi))
+    np.testing.assert_allclose(back, (phi, theta, psi), atol=1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(phi=angle, theta=angle, rates=st.lists(st.floats(-5, 5), min_size=3, max_size=3))
+def test_body_rates_and_euler_rates_are_inverses(phi, theta, rates):
+    back = euler_rates(phi, theta, *body_rates(phi, theta, *rates))
+    np.testing.assert_allclose(back, rates, atol=1e-9 * (1 + 1 / math.cos(theta) ** 2))
+
+
+def _rates_both(x12, wrench):
+    """The rigid body's accelerations (no rotors: the wrench applied) as Euler-angle accelerations,
+    and the paper plant's (1)-(2), at the 12-state x12."""
+    b = rigid_body_row(ff.PAPER)
+    s = np.zeros(R.NF)
+    from formflight.model.rigid_body import initial_rigid_state
+
+    initial_rigid_state(x12, b, s)
+    ds = np.empty(R.NF)
+    rigid_body_rates(s, np.array(wrench), np.zeros(6), b, ds)
+    # Euler-angle accelerations by a central difference of the Euler rates along the flow (h = 1e-6 s)
+    h = 1e-6
+
+    def eta_rates(state):
+        phi, theta, _ = euler_from_quaternion(*state[R.F_QUAT:R.F_QUAT + 4])
+        return np.array(euler_rates(phi, theta, *state[R.F_RATE:R.F_RATE + 3]))
+
+    deta = (eta_rates(s + h * ds) - eta_rates(s - h * ds)) / (2 * h)
+    u = np.array([wrench[0], wrench[1] / 0.2, wrench[2] / 0.2, wrench[3]])
+    paper = ff.plant_rhs(x12, u, np.zeros(6), ff.PAPER)
+    return np.concatenate([ds[R.F_VEL:R.F_VEL + 3], deta]), paper[6:]
+
+
+def test_the_rigid_body_is_the_papers_plant_at_small_angles_and_not_at_large():
+    """Angles and rates of 1e-3: the accelerations agree to 2e-3 of the largest (the models differ by
+    terms of angle x acceleration and angle x rate: the Euler-angle kinematics the paper's model drops);
+    at 0.5 rad and 2 rad/s they differ by more than 1e-2 of it."""
+    wrench = [19.6, 0.3, -0.2, 0.1]
+    x = np.zeros(12)
+    x[3:6] = [1e-3, -1e-3, 1e-3]
+    x[9:12] = [1e-3, 2e-3, -1e-3]
+    a, b = _rates_both(x, wrench)
+    np.testing.assert_allclose(a, b, rtol=0, atol=2e-3 * np.abs(b).max())
+    x[3:6] = [0.5, -0.4, 0.3]
+    x[9:12] = [2.0, -1.5, 1.0]
+    a, b = _rates_both(x, wrench)
+    assert np.abs(a - b).max() > 1e-2 * np.abs(b).max()
+
+
+def test_the_observer_fed_the_actuator_model_recovers_a_constant_disturbance_with_the_motor_lag():
+    """Hover on the Crazyflie's rotors (72 ms lag), 0.5 m/s^2 on x from t = 1 s: with the actuator model
+    declared (actuator_model = 'rotors') the estimate over 3-4 s averages 0.5 to 0.01 (measured 0.4999)
+    and the vehicle holds within 2 cm; without it, the estimate runs away (measured mean 7.0)."""
+    over = {"vehicle.cf.position": [0.0, 0.0, 1.0], "vehicle.cf.sensors": {}, "sim.t_final": 4.0,
+            "vehicle.cf.disturbance": {"x": {"kind": "constant", "value": 0.5, "t_start": 1.0}}}
+    res = ff.simulate(load("crazyflie-step", over).scenario)
+    late = res.time >= 3.0
+    assert abs(res.signal("disturbance_estimate")[late, 0].mean() - 0.5) < 0.01
+    assert np.abs(res.signal("position_error")[late]).max() < 0.02
+    blind = ff.simulate(load("crazyflie-step", {**over, "vehicle.cf.actuator_model": "none"}).scenario)
+    assert abs(blind.signal("disturbance_estimate")[late, 0].mean() - 0.5) > 1.0
+
+
+def test_the_same_seed_flies_the_same_bits_and_another_seed_other_noise():
+    sc = load("crazyflie-circle", {"sim.t_final": 2.0}).scenario
+    a, b = ff.simulate(sc), ff.simulate(sc)
+    np.testing.assert_array_equal(a.state, b.state)
+    np.testing.assert_array_equal(a.rotor_speeds, b.rotor_speeds)
+    c = ff.simulate(sc.replace(seed=1))
+    assert not np.array_equal(a.state, c.state)
+
+
+def test_a_delay_holds_the_measurement_back_whole_control_periods():
+    """A delay of 10 control periods (20 ms) changes the flight; a delay of no whole number of periods
+    is refused, as sensors on the paper's plant (integrated with its controller) are."""
+    sc = load("crazyflie-step", {"sim.t_final": 1.0, "vehicle.cf.sensors": {}}).scenario
+    v = sc.vehicles[0]
+    late = ff.simulate(sc.replace(vehicles=(v.replace(sensors=Sensors(delay=0.02)),)))
+    assert late.ok and not np.array_equal(late.state, ff.simulate(sc).state)
+    with pytest.raises(ff.ConfigError, match="whole number of control periods"):
+        ff.simulate(sc.replace(vehicles=(v.replace(sensors=Sensors(delay=0.003)),)))
+    with pytest.raises(ff.ConfigError, match="sensors"):
+        v.replace(plant="paper", sensors=Sensors(position_noise=1e-3))
+
+
+def test_a_flight_that_diverges_says_when_and_which_state_of_the_rigid_body():
+    """The paper's gains on the Crazyflie's rotors flip it (issue 17): with a bound of 50 the run stops and
+    names the time, the vehicle and the rigid body's state."""
+    f = load("crazyflie-circle", {"vehicle.cf.controller.time_scale": 1.0, "sim.command_filter.wn": 100.0,
+                                  "sim.divergence_bound": 50.0, "sim.t_final": 5.0})
+    res = ff.simulate(f.scenario)
+    assert not res.ok
+    assert "vehicle 'cf'" in res.message and "of the rigid body" in res.message and "t = " in res.message
+    assert np.isnan(res.signal("position")[-1]).all()
+
+
+def test_the_crazyflie_scenarios_take_the_time_scale_rule():
+    lam, wn = rotor_time_scale(ROT.motor_time_constant)
+    assert (lam, wn) == (2.5, 60.0)
+    for name in ("crazyflie-circle", "crazyflie-step"):
+        f = load(name)
+        assert f.scenario.sim.command_filter.wn == wn
+        assert f.raw["vehicle"][0]["controller"]["time_scale"] == lam
+    assert rotor_time_scale(0.0) == (1.0, 100.0)
+
+
+
+
+def test_crazyflie_circle_nststsm_tracks_no_worse_than_the_pd_cascade():
+    """Issue 17's first target, on the shipped scenario (dt 0.5 ms, control 2 ms, noise, seed 0): the
+    second-half RMS position error of NSTSTSM at most the PD baseline's (measured 5.3 mm against 9.6 mm),
+    no run diverging and every thrust within the rotors' (4 k_f w_max^2 = 0.596 N)."""
+    f = load("crazyflie-circle")
+    out = {}
+    for kind in ("nststsm", "pd"):
+        over = {} if kind == "nststsm" else {"vehicle.cf.controller.kind": "pd", "vehicle.cf.controller.gains": {},
+                                             "vehicle.cf.controller.time_scale": 1.0}
+        res = ff.simulate(load("crazyflie-circle", over).scenario)
+        assert res.ok, res.message
+        e = res.signal("position_error")[res.time >= 10.0]
+        out[kind] = np.sqrt(np.mean(np.sum(e ** 2, axis=1)))
+        assert res.signal("applied_inputs")[:, 0].max() <= 4 * F_MAX * (1 + 1e-9)
+    assert f.scenario.vehicles[0].plant == "rigid-body"
+    assert out["nststsm"] <= out["pd"], out
