@@ -36,6 +36,7 @@ TARGETS = {
     "batch1000_peak_rss_mb": 2048,
     "figures_extra_s": 3.0,
     "registered_law_time_ratio": 1.15,
+    "flight_vehicle_steps_per_s": 300_000,
 }
 
 
@@ -180,6 +181,20 @@ def bench_registered_law(quick: bool) -> dict:
     return {"what": "experiment 1 (paper-circle, 20 s, dt = 5e-4, RK4) under the built-in STSM law and under the same "
                     f"law registered from Python; and a {len(next(iter(runs.values())))}-run Monte-Carlo batch (20 s, "
                     "dt = 1e-3) of each", **out, "bit_identical": same}
+
+
+def bench_flight(quick: bool) -> dict:
+    """crazyflie-circle with everything on (full rigid body, rotors, motor lag, sensor noise, control
+    at 500 Hz, NSTSTSM), 20 s at dt = 5e-4, on one core."""
+    from formflight.scenarios.files import load
+
+    s = load("crazyflie-circle").scenario
+    ff.simulate(s)  # warm-up (the flight loop compiles once, into numba's cache)
+    t = timed(lambda: ff.simulate(s), 3 if quick else 7)
+    vs = s.sim.n_steps * len(s.vehicles)
+    return {"what": "crazyflie-circle (NSTSTSM on the full rigid body: quaternion, rotors with a 72 ms motor lag "
+                    "and speed limits, rotor drag, sensor noise, control every 4 steps), 20 s, dt = 5e-4, RK4, full "
+                    "recording, one core", **t, "vehicle_steps": vs, "vehicle_steps_per_s": vs / t["median_s"]}
 
 
 def bench_batch(quick: bool) -> dict:
@@ -551,6 +566,10 @@ def write(results: dict, out: Path) -> None:
         L.append(f"## 7. A law of your own\n\n{rl['what']}, alternated. The two runs agree to the last bit: "
                  f"{'yes' if rl['bit_identical'] else '**no**'}.\n\n| run | built-in STSM (s) | registered STSM (s) | "
                  f"ratio |\n|---|---|---|---|\n{rows}\n")
+    fl = results.get("flight")
+    if fl:
+        L.append(f"## 8. Flying for real\n\n{fl['what']}: {fl['median_s']:.3f} s [{fl['min_s']:.3f}-{fl['max_s']:.3f}], "
+                 f"{fl['vehicle_steps_per_s']:,.0f} vehicle-steps/s.\n")
     p = results["profile"]
     L.append("## Profile of one vehicle-step\n")
     L.append(f"- NSTSTSM circle, RK4, dt = 1e-3 (minimum of 7 interleaved runs of each variant): "
@@ -644,6 +663,7 @@ def main() -> None:
     steps = [("formation", lambda: bench_formation(a.quick)), ("batch", lambda: bench_batch(a.quick)),
              ("reference", lambda: bench_reference(a.quick)), ("rotorpy", lambda: bench_rotorpy(a.quick)),
              ("crazyflow", lambda: bench_crazyflow(a.quick)), ("registered_law", lambda: bench_registered_law(a.quick)),
+             ("flight", lambda: bench_flight(a.quick)),
              ("cold_start", bench_cold_start), ("memory", bench_memory), ("profile", bench_profile)]
     for name, fn in steps:
         print(f"benchmark: {name} ...", file=sys.stderr, flush=True)
@@ -686,6 +706,10 @@ def main() -> None:
                "measured": f"{rl['single']['ratio']:.2f}; {rl['batch']['ratio']:.2f}",
                "target": f"<= {TARGETS['registered_law_time_ratio']:.2f}",
                "met": worst <= TARGETS["registered_law_time_ratio"]})
+    fl = res["flight"]
+    tg.append({"what": "crazyflie-circle with everything on, vehicle-steps/s (one core)",
+               "measured": f"{fl['vehicle_steps_per_s']:,.0f}", "target": f">= {TARGETS['flight_vehicle_steps_per_s']:,}",
+               "met": fl["vehicle_steps_per_s"] >= TARGETS["flight_vehicle_steps_per_s"]})
     res["targets"] = tg
     write(res, Path(a.out))
     print((Path(a.out) / "RESULTS.md").read_text())

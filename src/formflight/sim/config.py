@@ -358,6 +358,16 @@ class Scenario:
         return dataclasses.replace(self, sim=dataclasses.replace(self.sim, **changes))
 
 
+def resolved_config(s: Scenario) -> dict:
+    """The full configuration of a scenario as plain data (recorded in every result)."""
+    cfg = to_plain(s)
+    assert isinstance(cfg, dict)
+    cfg["sim"]["n_steps"] = s.sim.n_steps
+    cfg["sim"]["control_period"] = s.sim.control_period
+    cfg["controller_kinds"] = {v.name: v.controller.kind.value for v in s.vehicles}
+    return cfg
+
+
 def to_plain(obj: object) -> object:
     """A JSON-ready copy of a configuration object (dataclasses, enums, tuples, inf); a registered
     law by its name, as a built-in law's kind."""

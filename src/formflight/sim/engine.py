@@ -22,60 +22,11 @@ from ..core.errors import ConfigError
 from . import layout as L
 from . import loader
 from .bundles import Inputs, Recording, RunState, Schedule, Scratch, Split
-from .config import Integrator, Plant, Scenario, to_plain
+from .config import Integrator, Plant, Scenario, resolved_config
+from .memory import MAX_MEMORY_ENV, MEMORY_FRACTION, check_size, memory_limit, parse_size, recording_bytes  # noqa: F401
 from .packing import Packed, pack
-from .result import STATE_NAMES, STATUS_TEXT, BatchResult, SimResult
+from .result import STATE_NAMES, STATUS_TEXT, BatchResult, SimResult, online_summary
 from .threads import run_on_daemons
-
-#: The environment variable that sets the largest recording a batch may allocate (bytes, or with a
-#: suffix K, M, G, T: ``8G``); by default :data:`MEMORY_FRACTION` of the machine's memory.
-MAX_MEMORY_ENV = "FORMFLIGHT_MAX_MEMORY"
-MEMORY_FRACTION = 0.5
-
-
-def parse_size(text: str, field: str = MAX_MEMORY_ENV) -> int:
-    """A size in bytes from ``"123"``, ``"1.5G"``, ``"800M"`` (K, M, G, T: powers of 1024)."""
-    t = str(text).strip().upper().removesuffix("B")
-    scale = 1
-    if t and t[-1] in "KMGT":
-        scale = 1024 ** ("KMGT".index(t[-1]) + 1)
-        t = t[:-1]
-    try:
-        value = float(t) * scale
-    except ValueError:
-        value = float("nan")
-    if not value > 0 or value == float("inf"):
-        raise ConfigError(field, text, "a size in bytes, or with K, M, G or T (e.g. 8G)")
-    return int(value)
-
-
-def memory_limit() -> tuple[int, str]:
-    """The largest recording a batch may allocate, in bytes, and where that limit comes from."""
-    if os.environ.get(MAX_MEMORY_ENV, "").strip():
-        return parse_size(os.environ[MAX_MEMORY_ENV]), MAX_MEMORY_ENV
-    try:
-        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):
-        return 1 << 62, "no limit known"
-    return int(MEMORY_FRACTION * total), f"{MEMORY_FRACTION:.0%} of this machine's {total / 2**30:.1f} GiB"
-
-
-def recording_bytes(n_runs: int, n_vehicles: int, sim) -> int:
-    """Bytes of the recordings of ``n_runs`` runs of ``n_vehicles`` vehicles with engine settings ``sim``."""
-    return n_runs * n_vehicles * (L.NS + L.NA) * (sim.n_steps // sim.record_every + 1) * 8
-
-
-def check_size(n_runs: int, n_vehicles: int, sim) -> None:
-    """Refuse, before anything is allocated, a batch whose recordings exceed :func:`memory_limit`."""
-    need = recording_bytes(n_runs, n_vehicles, sim)
-    limit, source = memory_limit()
-    if need > limit:
-        raise ConfigError("sim.record_every", sim.record_every,
-                          f"a recording that fits the limit of {limit / 2**30:.2f} GiB ({source}): this run needs "
-                          f"{need / 2**30:.2f} GiB for {n_runs} run(s) of {sim.n_steps} steps; record every N-th "
-                          "step (sim.record_every), shorten t_final, record the end points only (sim.record_every "
-                          f"= n_steps), or raise the limit ({MAX_MEMORY_ENV}, formflight run --max-memory)")
-
 
 #: Recordings larger than this (bytes) are first touched by a second thread (see :class:`_FirstTouch`).
 FIRST_TOUCH_MIN_BYTES = 32 * 2**20
@@ -182,7 +133,7 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
                               aux=rec_aux[b].transpose(2, 0, 1), config=resolved_config(s), seed=s.seed,
                               status="ok" if code == L.S_OK else STATUS_TEXT[code], message=message,
                               arm_lengths=packed.pp[b, :, L.P_L].copy(), diverged_at=t_div,
-                              summary=_summary(s, summ[b], t_div)))
+                              summary=online_summary(s, summ[b], t_div)))
     return BatchResult(runs, kernel="lanes" if use_lanes else "scalar")
 
 
@@ -509,27 +460,6 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     return status, summ
 
 
-def _summary(s: Scenario, summ: np.ndarray, t_div: float | None) -> dict[str, dict[str, object]]:
-    """Online figures of merit per vehicle (computed in the kernel at every controller update)."""
-    sim = s.sim
-    out = {}
-    for i, v in enumerate(s.vehicles):
-        m = summ[i]
-        conv = {}
-        for a, name in enumerate(("x", "y", "z")):
-            last = m[L.M_TOUT + a]
-            if t_div is not None or last >= sim.t_final - sim.control_period / 2:
-                conv[name] = float("nan")  # diverged, or still outside the band at the end
-            else:
-                conv[name] = 0.0 if last < 0 else float(last + sim.control_period)
-        n = max(m[L.M_SSN], 1.0)
-        out[v.name] = {"convergence_time": conv, "band": sim.summary_band, "steady_from": sim.steady_start,
-                       "steady_max": float(m[L.M_SSMAX]), "steady_rms": float(np.sqrt(m[L.M_SSSQ] / n)),
-                       "attitude_steady_max": float(m[L.M_ATTMAX]), "peak_thrust": float(m[L.M_U1PK]),
-                       "peak_inputs": [float(x) for x in m[L.M_TQPK:L.M_TQPK + 3]]}
-    return out
-
-
 def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = None,
              threads: int | None = None) -> SimResult:
     """Run one scenario; the result's ``status``/``message`` say whether (and where) it diverged.
@@ -538,13 +468,3 @@ def simulate(scenario: Scenario, *, progress: Callable[[float], None] | None = N
     :func:`simulate_batch`; 1: the calling thread only), with the same result to the last bit.
     """
     return simulate_batch([scenario], progress=progress, threads=threads).runs[0]
-
-
-def resolved_config(s: Scenario) -> dict:
-    """The full configuration of a scenario as plain data (recorded in every result)."""
-    cfg = to_plain(s)
-    assert isinstance(cfg, dict)
-    cfg["sim"]["n_steps"] = s.sim.n_steps
-    cfg["sim"]["control_period"] = s.sim.control_period
-    cfg["controller_kinds"] = {v.name: v.controller.kind.value for v in s.vehicles}
-    return cfg

@@ -222,9 +222,10 @@ def simulate_flight(scenario):
         vehicle's ``saturated_updates`` (control updates whose wrench the rotors could not give).
     """
     from ..core.errors import ConfigError
-    from .engine import STATUS_TEXT, _summary, check_size, resolved_config
+    from .config import resolved_config
+    from .memory import check_size
     from .packing import pack
-    from .result import SimResult
+    from .result import STATUS_TEXT, SimResult, online_summary
 
     for v in scenario.vehicles:
         if v.plant != "rigid-body":
@@ -286,7 +287,7 @@ def simulate_flight(scenario):
             status = STATUS_TEXT[code]
             message = (f"{status} at t = {t_div:.6g} s (step {step}, dt = {sim.dt:g} s): vehicle {v.name!r}, "
                        f"state {BODY_STATE_NAMES[int(flight.status[3])]} of the rigid body")
-    summary = _summary(scenario, summ, t_div)
+    summary = online_summary(scenario, summ, t_div)
     for name, count in saturated.items():
         summary[name]["saturated_updates"] = count
         summary[name]["control_updates"] = n_upd

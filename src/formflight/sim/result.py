@@ -65,6 +65,27 @@ STATE_NAMES = (
 )
 
 
+def online_summary(s, summ: np.ndarray, t_div: float | None) -> dict[str, dict[str, object]]:
+    """Online figures of merit per vehicle (computed in the kernel at every controller update)."""
+    sim = s.sim
+    out = {}
+    for i, v in enumerate(s.vehicles):
+        m = summ[i]
+        conv = {}
+        for a, name in enumerate(("x", "y", "z")):
+            last = m[L.M_TOUT + a]
+            if t_div is not None or last >= sim.t_final - sim.control_period / 2:
+                conv[name] = float("nan")  # diverged, or still outside the band at the end
+            else:
+                conv[name] = 0.0 if last < 0 else float(last + sim.control_period)
+        n = max(m[L.M_SSN], 1.0)
+        out[v.name] = {"convergence_time": conv, "band": sim.summary_band, "steady_from": sim.steady_start,
+                       "steady_max": float(m[L.M_SSMAX]), "steady_rms": float(np.sqrt(m[L.M_SSSQ] / n)),
+                       "attitude_steady_max": float(m[L.M_ATTMAX]), "peak_thrust": float(m[L.M_U1PK]),
+                       "peak_inputs": [float(x) for x in m[L.M_TQPK:L.M_TQPK + 3]]}
+    return out
+
+
 @dataclass
 class SimResult:
     """The result of one simulation run.
