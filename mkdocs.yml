@@ -30,6 +30,7 @@ nav:
   - Equations: equations.md
   - Scenario files: scenarios.md
   - Comparing your law: comparing-your-law.md
+  - Flying a real vehicle: flying.md
   - Reproduction report: reproduction/REPORT.md
   - Outputs: outputs.md
   - Performance: performance.md

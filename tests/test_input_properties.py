@@ -140,7 +140,10 @@ PROPERTY = settings(max_examples=12, deadline=None, suppress_health_check=[Healt
 SCHEMA_FIELDS = sorted(LEAVES)
 # a kind or a preset name selects which constructor the file calls: the API has no such switch,
 # its own constructors (ControllerKind.parse, preset, paper_gains, TABLE6) are tested below
-SELECTORS = (".kind", ".row", "controller.gains", "controller.bands", "].params", "].model", ".preset")
+SELECTORS = (".kind", ".row", "controller.gains", "controller.bands", "].params", "].model", ".preset",
+             # file conveniences the API writes as other values: actuator_model = 'rotors' sets the
+             # actuator lag and rotor limits from the preset, model_error scales the model's parameters
+             ".actuator_model", ".model_error.mass", ".model_error.inertia")
 API_FIELDS = [f for f in SCHEMA_FIELDS if not f.startswith(FILE_ONLY) and not isinstance(LEAVES[f][2], StrList)
               and not f.endswith(SELECTORS)]
 
@@ -200,7 +203,8 @@ def valid(node: Any):
 # laws), gamma1 > p/q, a kind that needs its own gains, windows and the like: drawn in their own tests
 TIED = ("sim.dt", "sim.t_final", ".p1", ".q1", ".p", ".q", ".gamma1", ".kind", ".row", ".preset",
         "controller.gains", "params", "model", "analysis.", "compare", "disturbance.", "reference.period",
-        "sim.control_every", "sim.record_every", "limits.thrust_min", "name")
+        "sim.control_every", "sim.record_every", "limits.thrust_min", "name",
+        "sensors.")  # noise and delay: for plant = 'rigid-body' only (the delay a whole number of periods)
 
 
 @pytest.mark.parametrize("field", [f for f in SCHEMA_FIELDS if not any(t in f for t in TIED)])
