@@ -220,3 +220,38 @@ def test_crazyflie_circle_nststsm_tracks_no_worse_than_the_pd_cascade():
         assert res.signal("applied_inputs")[:, 0].max() <= 4 * F_MAX * (1 + 1e-9)
     assert f.scenario.vehicles[0].plant == "rigid-body"
     assert out["nststsm"] <= out["pd"], out
+
+
+def test_anti_windup_stops_the_z_integrator_under_a_thrust_limit():
+    """The paper's vehicle climbing 3 m with thrust at most 25 N (1.28 m g): the law as written winds its
+    z integrator up to 1.39 and overshoots by 14 mm; with conditional integration the integrator peaks at
+    0.57 and the climb does not overshoot (measured 5e-9 m; bound 1e-4 m, a tenth of the 1 mm the
+    convergence band of the report resolves)."""
+    out = {}
+    for aw in (False, True):
+        f = load("paper-circle", {"vehicle.uav.limits.thrust_max": 25.0, "vehicle.uav.controller.anti_windup": aw,
+                                  "sim.t_final": 6.0, "vehicle.uav.reference": {"kind": "hover", "z": 3.0}})
+        res = ff.simulate(f.scenario)
+        out[aw] = (res.signal("position")[:, 2].max() - 3.0, np.abs(res.signal("integrator")[:, 2]).max())
+    assert out[False][0] > 0.01 and out[True][0] < 1e-4, out
+    assert out[True][1] < 0.5 * out[False][1], out
+
+
+def test_anti_windup_where_no_limit_cuts_is_the_law_as_written():
+    """Experiment 1 without limits, anti-windup on: every bit as with it off (it acts only where a limit
+    cuts an input)."""
+    base = {"sim.t_final": 1.0}
+    a = ff.simulate(load("paper-circle", base).scenario)
+    b = ff.simulate(load("paper-circle", {**base, "vehicle.uav.controller.anti_windup": True}).scenario)
+    np.testing.assert_array_equal(a.state, b.state)
+    np.testing.assert_array_equal(a.aux, b.aux)
+
+
+def test_the_shipped_pd_law_is_named_without_registering():
+    """'pd' is known before any registration (importing formflight compiles nothing), and registers the
+    first time a configuration names it."""
+    from formflight.control.registry import registered_names
+
+    assert "pd" in registered_names()
+    c = ff.ControllerConfig(kind="pd", gains=ff.equal_gain_baseline("pd"))
+    assert c.kind.name == "pd" and c.gains.values["kp"][3] == 100.0

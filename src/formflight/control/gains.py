@@ -186,13 +186,19 @@ class Bands:
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """One vehicle's trajectory controller: law, gains, observer and bands."""
+    """One vehicle's trajectory controller: law, gains, observer and bands.
+
+    ``anti_windup``: the integrators z of (34) (NSTSTSM and STSM) stop where the limits cut the input
+    they drive (thrust for z, u2, u3, u4 for the attitude rows) and z' would push further into the
+    limit (conditional integration); off, the law as written.
+    """
 
     kind: ControllerKind = ControllerKind.NSTSTSM
     gains: Gains = field(default_factory=NSTSTSMGains)
     observer: ObserverGains = field(default_factory=ObserverGains)
     use_observer: bool = True
     bands: Bands = field(default_factory=Bands)
+    anti_windup: bool = False
 
     def __post_init__(self) -> None:
         kind = ControllerKind.parse(self.kind)
@@ -207,6 +213,8 @@ class ControllerConfig:
                               f"{expected.__name__} for controller kind {kind.value!r}")
         if not isinstance(self.use_observer, bool):
             raise ConfigError("controller.use_observer", self.use_observer, "true or false")
+        if not isinstance(self.anti_windup, bool):
+            raise ConfigError("controller.anti_windup", self.anti_windup, "true or false")
 
 
 # --------------------------------------------------------------------------- presets

@@ -112,6 +112,7 @@ _controller = Table({
     "kind": Str("nststsm", "trajectory controller (a built-in law, or a registered one)", kind_names),
     "gains": Either(("paper-circle", "paper-leader", "paper-follower"), _gains, default="paper-circle"),
     "use_observer": Bool(True, "compensate with the observer estimate d_hat"),
+    "anti_windup": Bool(False, "stop the integrators z of (34) where the limits cut the input they drive"),
     "bands": Either(("none", "recommended"), Table({"e2": Vec(6, 0.0, "band on e2", "m/s, rad/s", lo=0),
                                                     "s": Vec(6, 0.0, "band on s", "m, rad", lo=0)}),
                     "boundary bands: 'none' = the law as written", default="none"),
@@ -454,7 +455,7 @@ def _controller_from(path: str, c: dict[str, Any]) -> ControllerConfig:
     obs = _wrap(f"{path}.observer", lambda: ObserverGains(c["observer"]["kd1"], c["observer"]["kd2"],
                                                           c["observer"]["gamma"]))
     return _wrap(path, lambda: ControllerConfig(kind=kind, gains=gains, observer=obs, use_observer=c["use_observer"],
-                                                bands=bands))
+                                                bands=bands, anti_windup=c["anti_windup"]))
 
 
 def _build_vehicle(path: str, v: dict[str, Any]) -> VehicleSpec:

@@ -176,6 +176,8 @@ def lanes_unfit(packed: Packed) -> str:
         return f"the {kind} law (the lanes hold NSTSTSM)"
     if ci[0, L.I_FILT] != L.F_LINEAR:
         return "the Levant command filter (the lanes hold the linear one)"
+    if np.any(g[:, :, L.G_AW] > 0.0):
+        return "the anti-windup (the lanes hold the law as written)"
     if np.any(np.isfinite(g[:, :, L.G_FMAX])):
         return "rotor limits (the lanes hold the bounds of each input only)"
     if np.any(g[:, :, L.G_BE:L.G_BE + 6] != 0.0) or np.any(g[:, :, L.G_BS:L.G_BS + 6] != 0.0):

@@ -283,6 +283,10 @@ def vehicle_update(law, i, X, inputs, dc, rc, held, aux, wk):
         ai[L.A_S + j] = s
     u1, phd, thd = attitude_from_virtual(hi[L.H_V], hi[L.H_V + 1], hi[L.H_V + 2], r[L.REF_PSI], p[L.P_M], p[L.P_G],
                                          gi[L.G_TILT], gi[L.G_UZF])
+    aw = gi[L.G_AW] > 0.0
+    raw = wk[L.WK_UA:L.WK_UA + 4]  # the commands before the limits (for the anti-windup)
+    if aw:
+        raw[0] = u1
     u1 = saturate(u1, gi[L.G_U1MIN], gi[L.G_U1MAX])
     hi[L.H_ATTCMD] = phd
     hi[L.H_ATTCMD + 1] = thd
@@ -293,12 +297,18 @@ def vehicle_update(law, i, X, inputs, dc, rc, held, aux, wk):
         j = 3 + a
         w, s = channel_output(law, kind, x, r, j, gi)  # errors against ar[a], ar[3 + a]: the same filter states and psi_d
         u = equivalent_control(f[j], ar[L.AR_ACC + a], obs * x[L.DHAT + j], w) / b[j]
+        if aw:
+            raw[1 + a] = u
         lim = gi[L.G_U23MAX] if a < 2 else gi[L.G_U4MAX]
         hi[L.H_U + 1 + a] = saturate(u, -lim, lim)
         ai[L.A_S + j] = s
     if gi[L.G_FMAX] < math.inf:  # four rotors: what they can give, roll and pitch first
         hi[L.H_U], hi[L.H_U + 1], hi[L.H_U + 2], hi[L.H_U + 3] = prioritized_inputs(
             hi[L.H_U], hi[L.H_U + 1], hi[L.H_U + 2], hi[L.H_U + 3], gi[L.G_FMAX], gi[L.G_KAPPA])
+    if aw:
+        for a in range(4):
+            d = raw[a] - hi[L.H_U + a]
+            hi[L.H_SAT + a] = 1.0 if d > 0.0 else (-1.0 if d < 0.0 else 0.0)
     for a in range(4):
         ai[L.A_U + a] = hi[L.H_U + a]
     for a in range(3):
@@ -384,6 +394,12 @@ def vehicle_derivative(law, i, X, inputs, dc, rc, held, dX, wk):
     kind = ci[i, L.I_KIND]
     for j in range(6):
         channel_state_rates(law, kind, x, r, j, gi, dx)
+    if gi[L.G_AW] > 0.0 and (kind == L.K_NSTSTSM or kind == L.K_STSM):
+        # conditional integration: z (which adds to the input of rows z, phi, theta, psi) holds still
+        # where the limits cut that input and z' would push it further out
+        for a in range(4):
+            if held[i, L.H_SAT + a] * dx[L.ZI + 2 + a] > 0.0:
+                dx[L.ZI + 2 + a] = 0.0
     # attitude command filter
     for a in range(2):
         base = L.FILT + L.FILT_STRIDE * a

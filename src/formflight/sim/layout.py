@@ -93,7 +93,8 @@ G_P = 83  # NSTSTSM p1 as a float (0 for the other laws): the pow-free sign test
 G_Q = 84  # NSTSTSM q1
 G_FMAX = 85  # thrust of each of four rotors, N (inf: no rotors; formflight.model.rotors)
 G_KAPPA = 86  # the propellers' drag-torque to thrust ratio, m
-G_LAW = 87  # a registered law's gains: MAX_GAINS per channel, channel j from G_LAW + MAX_GAINS j
+G_AW = 87  # 1.0: the super-twisting integrators stop where the input they drive is saturated
+G_LAW = 88  # a registered law's gains: MAX_GAINS per channel, channel j from G_LAW + MAX_GAINS j
 NG = G_LAW + 6 * MAX_GAINS
 
 # one vehicle's reference (the time cache's ``ref`` and the update's ``r``): a trajectory's
@@ -121,7 +122,8 @@ H_U = 0  # 4: u1, u2, u3, u4 applied
 H_ATTCMD = 4  # 2: phi_d, theta_d from (4): the command filter's input
 H_UM = 6  # 3: formation output u_m = [v_Fx, v_Fy, w_F]
 H_V = 9  # 3: virtual control ux, uy, uz
-NH = 12
+H_SAT = 12  # 4: where the limits cut u1, u2, u3, u4: +1 (command above), -1 (below), 0 (as commanded)
+NH = 16
 
 # recorded auxiliary signals of one vehicle
 A_U = 0  # 4

@@ -123,6 +123,7 @@ def write_law_gains(controller: ControllerConfig, row: np.ndarray) -> None:
     row[L.G_KD1:L.G_KD1 + 6] = controller.observer.kd1
     row[L.G_KD2:L.G_KD2 + 6] = controller.observer.kd2
     row[L.G_GD] = controller.observer.gamma
+    row[L.G_AW] = 1.0 if controller.anti_windup else 0.0
 
 
 def write_filters_and_limits(command_filter: CommandFilter, limits: Limits, actuator_lag: float,
