@@ -149,7 +149,7 @@ def test_the_observer_fed_the_actuator_model_recovers_a_constant_disturbance_wit
     """Hover on the Crazyflie's rotors (72 ms lag), 0.5 m/s^2 on x from t = 1 s: with the actuator model
     declared (actuator_model = 'rotors') the estimate over 3-4 s averages 0.5 to 0.01 (measured 0.4999)
     and the vehicle holds within 2 cm; without it, the estimate runs away (measured mean 7.0)."""
-    over = {"vehicle.cf.position": [0.0, 0.0, 1.0], "vehicle.cf.sensors": {}, "sim.t_final": 4.0,
+    over = {"vehicle.cf.reference": {"kind": "hover", "z": 1.0}, "vehicle.cf.sensors": {}, "sim.t_final": 4.0,
             "vehicle.cf.disturbance": {"x": {"kind": "constant", "value": 0.5, "t_start": 1.0}}}
     res = ff.simulate(load("crazyflie-step", over).scenario)
     late = res.time >= 3.0
@@ -194,7 +194,7 @@ def test_a_flight_that_diverges_says_when_and_which_state_of_the_rigid_body():
 
 def test_the_crazyflie_scenarios_take_the_time_scale_rule():
     lam, wn = rotor_time_scale(ROT.motor_time_constant)
-    assert (lam, wn) == (2.5, 60.0)
+    assert (lam, wn) == (2.3, 60.0)
     for name in ("crazyflie-circle", "crazyflie-step"):
         f = load(name)
         assert f.scenario.sim.command_filter.wn == wn
@@ -255,3 +255,34 @@ def test_the_shipped_pd_law_is_named_without_registering():
     assert "pd" in registered_names()
     c = ff.ControllerConfig(kind="pd", gains=ff.equal_gain_baseline("pd"))
     assert c.kind.name == "pd" and c.gains.values["kp"][3] == 100.0
+
+
+def _settle_after_step(res, at=3.0, band=0.02):
+    """Time after the step (s) from which the position error stays inside ``band``."""
+    n = np.linalg.norm(res.signal("position_error"), axis=1)
+    out = np.nonzero(n > band)[0]
+    return res.time[out[-1] + 1] - at
+
+
+def test_crazyflie_step_nststsm_settles_within_ten_percent_of_the_pd():
+    """Issue 17's second target, on the shipped scenario (hover at 1 m, 0.5 m step on x at 3 s, noise,
+    seed 0): NSTSTSM inside 2 cm no later than the PD plus 10 % (measured 1.598 s against 1.546 s)."""
+    nst = ff.simulate(load("crazyflie-step").scenario)
+    pd = ff.simulate(load("crazyflie-step", {"vehicle.cf.controller.kind": "pd", "vehicle.cf.controller.gains": {},
+                                             "vehicle.cf.controller.time_scale": 1.0}).scenario)
+    assert nst.ok and pd.ok
+    t_nst, t_pd = _settle_after_step(nst), _settle_after_step(pd)
+    assert t_nst <= 1.1 * t_pd, (t_nst, t_pd)
+
+
+def test_a_step_reference_jumps_once_at_its_time():
+    """The engine's reference (recorded) and Reference.evaluate agree, 0.5 m on x from t = 3 s on, the
+    velocity and acceleration references zero (exact: the step only adds its size)."""
+    ref = ff.step(z=1.0, dx=0.5, at=3.0)
+    v = ff.VehicleSpec(name="uav", reference=ref, position=(0.0, 0.0, 1.0))
+    res = ff.simulate(ff.Scenario(vehicles=(v,), sim=ff.SimConfig(dt=1e-3, t_final=4.0)))
+    rp = res.signal("reference_position")
+    expected = ref.evaluate(res.time)["position"]
+    np.testing.assert_array_equal(rp, expected)
+    assert rp[res.time < 3.0, 0].max() == 0.0 and rp[res.time >= 3.0, 0].min() == 0.5
+    assert np.all(res.signal("reference_velocity") == 0.0)

@@ -27,7 +27,7 @@ from .model.disturbances import TABLE6, Disturbance, Segment, constant, from_fun
 from .model.dynamics import plant_rhs
 from .model.observers import ObserverGains
 from .model.params import CRAZYFLIE, PAPER, Limits, VehicleParams, preset
-from .model.trajectories import Axis, Reference, circle, hover, s_curve
+from .model.trajectories import Axis, Reference, circle, hover, s_curve, step
 from .scenarios import files as _scenario_files  # noqa: F401  (names and paths for from_scenario)
 from .sim.config import CommandFilter, Integrator, Scenario, SimConfig, VehicleSpec
 from .sim.engine import simulate, simulate_batch
@@ -40,6 +40,6 @@ __all__ = [
     "NSTSTSMGains", "ObserverGains", "PAPER", "Reference", "RegisteredLaw", "STSMGains", "Scenario", "Segment", "SimConfig",
     "SimResult", "TABLE6", "TSMGains", "VehicleParams", "VehicleSpec", "circle", "constant",
     "equal_gain_baseline", "from_function", "hover", "paper_gains", "preset", "register_law", "registered_names",
-    "s_curve", "simulate", "simulate_batch", "step_sine", "time_scaled", "TrackingController", "plant_rhs",
+    "s_curve", "simulate", "simulate_batch", "step", "step_sine", "time_scaled", "TrackingController", "plant_rhs",
     "unregister_law",
 ]

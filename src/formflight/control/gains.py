@@ -291,12 +291,13 @@ def time_scaled(gains: NSTSTSMGains, lam: float) -> NSTSTSMGains:
 
 def rotor_time_scale(motor_time_constant: float) -> tuple[float, float]:
     """The time scale of the NSTSTSM gains and the command filter's natural frequency for rotors
-    whose motors lag by ``motor_time_constant`` (s): ``lam = max(1, 35 tau_m)`` to 0.1 (for
+    whose motors lag by ``motor_time_constant`` (s): ``lam = max(1, 32 tau_m)`` to 0.1 (for
     :func:`time_scaled`) and ``wn = min(100, 4.3 / tau_m)`` rad/s to 5 rad/s
     (:class:`formflight.sim.config.CommandFilter`).
 
-    An empirical rule, fitted on the Crazyflie's 72 ms motors (lam = 2.5, wn = 60 rad/s: the sweep
-    in docs/flying.md); with ideal motors it gives the paper's law as it is (lam = 1, wn = 100).
+    An empirical rule, fitted on the Crazyflie's 72 ms motors (lam = 2.3, wn = 60 rad/s, the middle of
+    the range in which both of issue 17's targets hold: the sweep in docs/flying.md); with ideal motors
+    it gives the paper's law as it is (lam = 1, wn = 100).
 
     Returns
     -------
@@ -306,7 +307,7 @@ def rotor_time_scale(motor_time_constant: float) -> tuple[float, float]:
     tau = nonnegative("motor_time_constant", motor_time_constant)
     if tau == 0.0:
         return 1.0, 100.0
-    return max(1.0, round(35.0 * tau, 1)), min(100.0, 5.0 * round(4.3 / tau / 5.0))
+    return max(1.0, round(32.0 * tau, 1)), min(100.0, 5.0 * round(4.3 / tau / 5.0))
 
 
 class Controller(Protocol):

@@ -20,9 +20,10 @@ P_KTX, P_KTY, P_KTZ = 13, 14, 15  # ktau/Ix, ktau/Iy, ktau/Iz
 P_BX, P_BY, P_BZ = 16, 17, 18  # l/Ix, l/Iy, 1/Iz: the input gains b of (5)
 NP = 19
 
-# reference row per axis (x, y, z, psi): p(t) = c0 + c1 t + c2 t^2 + A sin(w t + ph)
-R_C0, R_C1, R_C2, R_A, R_W, R_PH = range(6)
-NR = 6
+# reference row per axis (x, y, z, psi): p(t) = c0 + c1 t + c2 t^2 + A sin(w t + ph), plus a step of
+# size R_SZ from time R_TS on (inf: none)
+R_C0, R_C1, R_C2, R_A, R_W, R_PH, R_TS, R_SZ = range(8)
+NR = 8
 
 # disturbance segment: active for t0 <= t < t1: offset + amp sin(w t + ph)
 D_T0, D_T1, D_OFF, D_AMP, D_W, D_PH = range(6)

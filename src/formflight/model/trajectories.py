@@ -2,7 +2,8 @@
 
 Each axis of a reference (x, y, z in m; psi in rad) is
 ``p(t) = c0 + c1 t + c2 t^2 + A sin(w t + ph)``, which covers the paper's circle
-and S-curve exactly and is evaluated in closed form inside the engine.
+and S-curve exactly and is evaluated in closed form inside the engine, plus an optional step
+of size ``step`` at ``step_time`` (a jump of the value; its derivatives stay those of the rest).
 """
 
 from __future__ import annotations
@@ -49,12 +50,16 @@ def axis_eval(ref, i, ax, t):
         ph = w * t + ref[i, ax, L.R_PH]
         sn = math.sin(ph)
         cs = math.cos(ph)
-    return axis_state(t, ref[i, ax, L.R_C0], ref[i, ax, L.R_C1], ref[i, ax, L.R_C2], a, w, sn, cs)
+    p, v, acc = axis_state(t, ref[i, ax, L.R_C0], ref[i, ax, L.R_C1], ref[i, ax, L.R_C2], a, w, sn, cs)
+    if t >= ref[i, ax, L.R_TS]:
+        p += ref[i, ax, L.R_SZ]
+    return p, v, acc
 
 
 @dataclass(frozen=True)
 class Axis:
-    """One reference axis ``c0 + c1 t + c2 t^2 + amplitude sin(omega t + phase)``."""
+    """One reference axis ``c0 + c1 t + c2 t^2 + amplitude sin(omega t + phase)``, plus ``step`` from
+    ``step_time`` on (a jump: inf, the default, for none)."""
 
     c0: float = 0.0
     c1: float = 0.0
@@ -62,10 +67,14 @@ class Axis:
     amplitude: float = 0.0
     omega: float = 0.0
     phase: float = 0.0
+    step_time: float = math.inf
+    step: float = 0.0
 
     def __post_init__(self) -> None:
-        for n in ("c0", "c1", "c2", "amplitude", "omega", "phase"):
+        for n in ("c0", "c1", "c2", "amplitude", "omega", "phase", "step"):
             object.__setattr__(self, n, finite(f"reference.{n}", getattr(self, n)))
+        if self.step_time != math.inf:
+            object.__setattr__(self, "step_time", finite("reference.step_time", self.step_time))
 
 @dataclass(frozen=True)
 class Reference:
@@ -90,7 +99,7 @@ class Reference:
             c0, c1, c2, a, w, ph = ax.c0, ax.c1, ax.c2, ax.amplitude, ax.omega, ax.phase
             sn = np.sin(w * t + ph)
             cs = np.cos(w * t + ph)
-            out[i, 0] = c0 + c1 * t + c2 * t * t + a * sn
+            out[i, 0] = c0 + c1 * t + c2 * t * t + a * sn + np.where(t >= ax.step_time, ax.step, 0.0)
             out[i, 1] = c1 + 2 * c2 * t + a * w * cs
             out[i, 2] = 2 * c2 - a * w * w * sn
         return {"position": np.moveaxis(out[:3, 0], 0, -1), "velocity": np.moveaxis(out[:3, 1], 0, -1),
@@ -114,6 +123,15 @@ def circle(radius: float = 1.0, period: float = 5.0, altitude: float = 1.0) -> R
     radius = positive("reference.radius", radius)
     return Reference(x=Axis(amplitude=radius, omega=w), y=Axis(amplitude=radius, omega=w, phase=math.pi / 2),
                      z=Axis(c0=finite("reference.altitude", altitude)), name="circle")
+
+
+def step(x: float = 0.0, y: float = 0.0, z: float = 1.0, dx: float = 0.5, dy: float = 0.0, dz: float = 0.0,
+         at: float = 3.0) -> Reference:
+    """Hover at ``(x, y, z)`` (m), then a step of ``(dx, dy, dz)`` (m) at time ``at`` (s); psi_d = 0."""
+    at = finite("reference.at", at)
+    return Reference(x=Axis(c0=finite("reference.x", x), step_time=at, step=finite("reference.dx", dx)),
+                     y=Axis(c0=finite("reference.y", y), step_time=at, step=finite("reference.dy", dy)),
+                     z=Axis(c0=finite("reference.z", z), step_time=at, step=finite("reference.dz", dz)), name="step")
 
 
 def s_curve(amplitude: float = 0.5, period: float = 10.0, speed: float = 0.5, altitude: float = 1.0) -> Reference:

@@ -36,7 +36,7 @@ from ..core.validation import finite, nonnegative, positive
 from ..model import disturbances as D
 from ..model.observers import ObserverGains
 from ..model.params import Limits, VehicleParams, preset
-from ..model.trajectories import Axis, Reference, circle, hover, s_curve
+from ..model.trajectories import Axis, Reference, circle, hover, s_curve, step
 from ..sim import stepwise
 from ..sim.config import MAX_DT, CommandFilter, Scenario, Sensors, SimConfig, VehicleSpec
 from .schema import REQUIRED, Bool, Either, Kinded, Num, Str, StrList, Table, TableList, Vec
@@ -67,6 +67,9 @@ _reference = Kinded({
                       "speed": Num(0.5, "y speed", "m/s"), "altitude": Num(1.0, "z_d", "m")},
                      "x_d = A sin(2 pi t/T), y_d = v t"),
     "hover": Table({"x": Num(0.0, unit="m"), "y": Num(0.0, unit="m"), "z": Num(1.0, unit="m"), "psi": Num(0.0, unit="rad")}),
+    "step": Table({"x": Num(0.0, unit="m"), "y": Num(0.0, unit="m"), "z": Num(1.0, unit="m"),
+                   "dx": Num(0.5, "step on x", "m"), "dy": Num(0.0, "step on y", "m"), "dz": Num(0.0, "step on z", "m"),
+                   "at": Num(3.0, "time of the step", "s")}, "hover at (x, y, z), a step of (dx, dy, dz) at time at"),
     "custom": Table({"x": _axis, "y": _axis, "z": _axis, "psi": _axis}),
 }, "the trajectory of a vehicle without a leader", default=None)
 
@@ -375,6 +378,8 @@ def _reference_from(r: dict[str, Any] | None) -> Reference | None:
         return s_curve(r["amplitude"], r["period"], r["speed"], r["altitude"])
     if k == "hover":
         return hover(r["x"], r["y"], r["z"], r["psi"])
+    if k == "step":
+        return step(r["x"], r["y"], r["z"], r["dx"], r["dy"], r["dz"], r["at"])
     return Reference(**{a: Axis(**r[a]) for a in ("x", "y", "z", "psi")})
 
 

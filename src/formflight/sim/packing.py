@@ -144,6 +144,7 @@ def reference_rows(reference: Reference) -> np.ndarray:
     for i, ax in enumerate((reference.x, reference.y, reference.z, reference.psi)):
         rows[i, L.R_C0], rows[i, L.R_C1], rows[i, L.R_C2] = ax.c0, ax.c1, ax.c2
         rows[i, L.R_A], rows[i, L.R_W], rows[i, L.R_PH] = ax.amplitude, ax.omega, ax.phase
+        rows[i, L.R_TS], rows[i, L.R_SZ] = ax.step_time, ax.step
     return rows
 
 
@@ -151,6 +152,7 @@ def taylor_reference_rows(position, velocity, acceleration, psi) -> np.ndarray:
     """Reference rows (4, NR) of the Taylor expansion about t = 0 of a reference given by its value
     and two derivatives: ``position, velocity, acceleration`` (3 each) and ``psi = (psi, psi', psi'')``."""
     rows = np.zeros((4, L.NR))
+    rows[:, L.R_TS] = np.inf
     for ax in range(3):
         rows[ax, L.R_C0], rows[ax, L.R_C1], rows[ax, L.R_C2] = position[ax], velocity[ax], acceleration[ax] / 2
     rows[3, L.R_C0], rows[3, L.R_C1], rows[3, L.R_C2] = psi[0], psi[1], psi[2] / 2
@@ -226,6 +228,7 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
     mp = np.zeros((nb, nv, L.NP))
     g = np.zeros((nb, nv, L.NG))
     ref = np.zeros((nb, nv, 4, L.NR))
+    ref[..., L.R_TS] = np.inf
     dist = np.zeros((nb, nv, 6, nseg, L.ND))
     dist[..., L.D_T0] = np.inf
     dist[..., L.D_T1] = np.inf
