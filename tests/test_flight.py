@@ -286,3 +286,54 @@ def test_a_step_reference_jumps_once_at_its_time():
     np.testing.assert_array_equal(rp, expected)
     assert rp[res.time < 3.0, 0].max() == 0.0 and rp[res.time >= 3.0, 0].min() == 0.5
     assert np.all(res.signal("reference_velocity") == 0.0)
+
+
+def test_the_geometric_controller_holds_hover_with_the_weight_and_no_torque():
+    """At the hover point, level and still: u = [m g, 0, 0, 0] (to round-off, 1e-12)."""
+    from formflight.sim.stepwise import GeometricController
+
+    ctrl = GeometricController(params=ff.PAPER)
+    x = np.zeros(12)
+    x[2] = 1.0
+    u = ctrl.update(0.0, x, ff.hover(z=1.0))
+    np.testing.assert_allclose(u, [ff.PAPER.mass * ff.PAPER.gravity, 0, 0, 0], atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(phi=st.floats(-0.05, 0.05), theta=st.floats(-0.05, 0.05), psi=st.floats(-0.05, 0.05))
+def test_the_geometric_attitude_error_is_the_angle_error_at_small_angles(phi, theta, psi):
+    """Level desired attitude, small measured angles: M = -J kR e_R with e_R the Euler angles to first
+    order (tolerance 0.06 of the largest: the terms of second order at 0.05 rad)."""
+    from formflight.control.gains import GeometricGains
+    from formflight.sim.stepwise import GeometricController
+
+    g = GeometricGains(kx=1e-9, kv=1e-9, kR=100.0, kOmega=20.0)
+    ctrl = GeometricController(g, params=ff.PAPER)
+    x = np.zeros(12)
+    x[3:6] = [phi, theta, psi]
+    u = ctrl.update(0.0, x, {"position": [0.0, 0.0, 0.0]})
+    torque = np.array([0.2 * u[1], 0.2 * u[2], u[3]])
+    expected = -np.array(ff.PAPER.inertia) * 100.0 * np.array([phi, theta, psi])
+    np.testing.assert_allclose(torque, expected, atol=0.06 * np.abs(expected).max() + 1e-12)
+
+
+def test_the_geometric_controller_tracks_the_circle_on_the_ideal_rigid_body():
+    """The paper's vehicle on the rigid body with the wrench applied as commanded (no rotors): the
+    second-half RMS error on the circle under 5 mm (measured 3.6 mm; the PD without observer 5.4 mm)."""
+    o = {"vehicle.uav.controller.kind": "geometric", "vehicle.uav.controller.gains": {},
+         "vehicle.uav.controller.use_observer": False, "vehicle.uav.plant": "rigid-body"}
+    res = ff.simulate(load("paper-circle", o).scenario)
+    e = res.signal("position_error")[res.time >= 10.0]
+    assert np.sqrt(np.mean(np.sum(e ** 2, axis=1))) < 5e-3
+
+
+def test_the_geometric_controller_is_refused_where_it_cannot_run():
+    from formflight.control.gains import GeometricGains
+
+    with pytest.raises(ff.ConfigError, match="use_observer"):
+        ff.ControllerConfig(kind="geometric", gains=GeometricGains())
+    c = ff.ControllerConfig(kind="geometric", gains=GeometricGains(), use_observer=False)
+    with pytest.raises(ff.ConfigError, match="rigid-body"):
+        ff.simulate(ff.Scenario(vehicles=(ff.VehicleSpec(name="uav", reference=ff.hover(), controller=c),)))
+    with pytest.raises(ff.ConfigError, match="GeometricController"):
+        ff.TrackingController(c)

@@ -17,7 +17,7 @@ from ..sim.result import SimResult
 COLORS = {"nststsm": "#d62728", "stsm": "#1f77b4", "fntsm": "#2ca02c", "tsm": "#9467bd",
           "leader": "#d62728", "follower1": "#1f77b4", "follower2": "#2ca02c", "reference": "#000000"}
 _PALETTE = ["#ff7f0e", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
-LABELS = {"nststsm": "NSTSTSM", "stsm": "STSM", "fntsm": "FNTSM", "tsm": "TSM"}
+LABELS = {"nststsm": "NSTSTSM", "stsm": "STSM", "fntsm": "FNTSM", "tsm": "TSM", "pd": "PD", "geometric": "geometric"}
 MAX_POINTS = 4000
 FORMATS = ["png"]  # what save() writes; the CLI's --figure-format sets it (a vector copy doubles the time)
 PNG_DPI = 150  # 1050 x 1200 pixels for a 7 x 8 inch figure: sharp on a screen; SVG or PDF for print

@@ -16,7 +16,7 @@ import numpy as np
 from ..core.errors import ConfigError, closest
 from ..core.validation import nonnegative, odd_int, positive, vector
 from ..model.observers import ObserverGains
-from .codes import K_FNTSM, K_NSTSTSM, K_STSM, K_TSM  # the kernel's codes of the laws (ControllerKind.code)
+from .codes import K_FNTSM, K_GEOMETRIC, K_NSTSTSM, K_STSM, K_TSM  # the kernel's codes of the laws (ControllerKind.code)
 from .registry import LawGains, RegisteredLaw, registered_names
 from .registry import registered as registered_law
 
@@ -28,10 +28,12 @@ class ControllerKind(enum.StrEnum):
     STSM = "stsm"
     FNTSM = "fntsm"
     TSM = "tsm"
+    GEOMETRIC = "geometric"  # Lee, Leok, McClamroch 2010 (formflight.control.geometric): rigid-body plant only
 
     @property
     def code(self) -> int:
-        return {"nststsm": K_NSTSTSM, "stsm": K_STSM, "fntsm": K_FNTSM, "tsm": K_TSM}[self.value]
+        return {"nststsm": K_NSTSTSM, "stsm": K_STSM, "fntsm": K_FNTSM, "tsm": K_TSM,
+                "geometric": K_GEOMETRIC}[self.value]
 
     @classmethod
     def parse(cls, value: str | ControllerKind | RegisteredLaw,
@@ -154,9 +156,25 @@ class TSMGains:
         positive("tsm.eps", self.eps)
 
 
-Gains = Union[NSTSTSMGains, STSMGains, FNTSMGains, TSMGains, LawGains]
+@dataclass(frozen=True)
+class GeometricGains:
+    """Gains of the geometric controller on SE(3) (:mod:`formflight.control.geometric`), per unit mass
+    (``kx`` in 1/s^2, ``kv`` in 1/s) and per unit inertia (``kR`` in 1/s^2, ``kOmega`` in 1/s)."""
+
+    kx: float = 6.0
+    kv: float = 4.0
+    kR: float = 100.0
+    kOmega: float = 20.0
+
+    def __post_init__(self) -> None:
+        for n in ("kx", "kv", "kR", "kOmega"):
+            object.__setattr__(self, n, positive(f"geometric.{n}", getattr(self, n)))
+
+
+Gains = Union[NSTSTSMGains, STSMGains, FNTSMGains, TSMGains, GeometricGains, LawGains]
 _GAIN_TYPES = {ControllerKind.NSTSTSM: NSTSTSMGains, ControllerKind.STSM: STSMGains,
-               ControllerKind.FNTSM: FNTSMGains, ControllerKind.TSM: TSMGains}
+               ControllerKind.FNTSM: FNTSMGains, ControllerKind.TSM: TSMGains,
+               ControllerKind.GEOMETRIC: GeometricGains}
 
 
 @dataclass(frozen=True)
@@ -215,6 +233,9 @@ class ControllerConfig:
             raise ConfigError("controller.use_observer", self.use_observer, "true or false")
         if not isinstance(self.anti_windup, bool):
             raise ConfigError("controller.anti_windup", self.anti_windup, "true or false")
+        if kind is ControllerKind.GEOMETRIC and self.use_observer:
+            raise ConfigError("controller.use_observer", True, "false for the geometric controller (the law as "
+                              "published has no disturbance observer)")
 
 
 # --------------------------------------------------------------------------- presets
@@ -241,7 +262,7 @@ def equal_gain_baseline(kind: ControllerKind | str, ref: NSTSTSMGains | None = N
     STSM: ``c = beta, k1 = k1, k2 = k2``. FNTSM: ``b = 1/beta, ka = k1,
     kb = k1 sqrt(k3)`` (the small-s slope of ``k1 sqrt(s^2 + k3|s|)``),
     ``a = 0.25, gamma1 = 1.5, r = 1/2, p/q = p1/q1``. TSM: ``beta = beta, k = k1,
-    p/q = p1/q1``. NSTSTSM: ``ref`` itself.
+    p/q = p1/q1``. NSTSTSM: ``ref`` itself. Geometric: its defaults (no structure in common).
     """
     ref = ref or NSTSTSMGains()
     kind = ControllerKind.parse(kind)
@@ -249,6 +270,8 @@ def equal_gain_baseline(kind: ControllerKind | str, ref: NSTSTSMGains | None = N
         return LawGains(kind.name, dict(kind.from_nststsm(ref)) if kind.from_nststsm is not None else {})
     if kind is ControllerKind.NSTSTSM:
         return ref
+    if kind is ControllerKind.GEOMETRIC:
+        return GeometricGains()
     if kind is ControllerKind.STSM:
         return STSMGains(c=ref.beta, k1=ref.k1, k2=ref.k2)
     if kind is ControllerKind.FNTSM:
@@ -261,11 +284,14 @@ def equal_gain_baseline(kind: ControllerKind | str, ref: NSTSTSMGains | None = N
 def scale_gains(gains: Gains, factor: float) -> Gains:
     """Scale every reaching-law gain (k1, k2 / ka, kb / k) of ``gains`` by ``factor``.
 
-    Used by tuning rules that equalise control effort across methods.
+    Used by tuning rules that equalise control effort across methods. The geometric controller's
+    position gains ``kx, kv`` (those of the virtual control whose effort the rules match).
     """
     f = positive("scale factor", factor)
     if isinstance(gains, LawGains):
         return gains.scaled(f)
+    if isinstance(gains, GeometricGains):
+        return GeometricGains(f * gains.kx, f * gains.kv, gains.kR, gains.kOmega)
     mul = lambda v: tuple(f * x for x in v)  # noqa: E731
     if isinstance(gains, NSTSTSMGains):
         return NSTSTSMGains(gains.beta, mul(gains.k1), mul(gains.k2), gains.k3, gains.p1, gains.q1)

@@ -56,7 +56,7 @@ from ..core.errors import ConfigError, closest
 from .codes import K_REGISTERED, MAX_GAINS, MAX_STATES
 
 #: The built-in law names, which no registered law may take.
-BUILT_IN = ("nststsm", "stsm", "fntsm", "tsm")
+BUILT_IN = ("nststsm", "stsm", "fntsm", "tsm", "geometric")
 _NAME = re.compile(r"^[a-z][a-z0-9_-]{0,39}$")
 
 

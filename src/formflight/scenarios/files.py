@@ -23,6 +23,7 @@ from ..control.gains import (
     ControllerConfig,
     ControllerKind,
     FNTSMGains,
+    GeometricGains,
     NSTSTSMGains,
     STSMGains,
     TSMGains,
@@ -108,6 +109,10 @@ _gains = Table({
     "p": Num(None, integer=True, lo=1), "q": Num(None, integer=True, lo=1),
     "a": Num(None, lo=0, lo_open=True), "gamma1": Num(None, lo=0, lo_open=True), "r": Num(None, lo=0, lo_open=True),
     "eps": Num(None, lo=0, lo_open=True),
+    "kx": Num(None, "geometric: position gain per unit mass", "1/s^2", lo=0, lo_open=True),
+    "kv": Num(None, "geometric: velocity gain per unit mass", "1/s", lo=0, lo_open=True),
+    "kR": Num(None, "geometric: attitude gain per unit inertia", "1/s^2", lo=0, lo_open=True),
+    "kOmega": Num(None, "geometric: body-rate gain per unit inertia", "1/s", lo=0, lo_open=True),
 }, "gains of the law; for a baseline in 'compare', set by baseline_rule instead; a registered law's gains by "
    "the names it declares", extra=Vec(6, None, "a gain of a registered law"))
 
@@ -412,8 +417,10 @@ def _disturbance_from(path: str, d: dict[str, Any]) -> tuple[D.Disturbance, ...]
 
 
 _GAIN_KEYS = {"nststsm": ("beta", "k1", "k2", "k3", "p1", "q1"), "stsm": ("c", "k1", "k2"),
-              "fntsm": ("b", "ka", "kb", "a", "gamma1", "r", "p", "q"), "tsm": ("beta", "k", "p", "q", "eps")}
-_GAIN_CLS = {"nststsm": NSTSTSMGains, "stsm": STSMGains, "fntsm": FNTSMGains, "tsm": TSMGains}
+              "fntsm": ("b", "ka", "kb", "a", "gamma1", "r", "p", "q"), "tsm": ("beta", "k", "p", "q", "eps"),
+              "geometric": ("kx", "kv", "kR", "kOmega")}
+_GAIN_CLS = {"nststsm": NSTSTSMGains, "stsm": STSMGains, "fntsm": FNTSMGains, "tsm": TSMGains,
+             "geometric": GeometricGains}
 
 
 def gains_from(path: str, kind: str, g: Any):

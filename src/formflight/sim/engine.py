@@ -94,6 +94,12 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
             if progress is not None:
                 progress((k + 1) / len(scenarios))
         return BatchResult(runs, kernel="flight")
+    for s in scenarios:
+        for v in s.vehicles:
+            if v.controller.kind is ControllerKind.GEOMETRIC:
+                raise ConfigError(f"vehicle.{v.name}.plant", v.plant.value, "'rigid-body' for the geometric "
+                                  "controller (it works on the attitude as a rotation, which the paper's plant "
+                                  "does not carry)")
     packed = pack(scenarios)
     s0 = scenarios[0]
     check_size(len(scenarios), len(s0.vehicles), s0.sim)  # before the recordings are allocated

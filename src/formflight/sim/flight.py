@@ -27,6 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..control.geometric import geometric_command, limits_row
 from ..core.jit import jit
 from ..model import rows as R
 from ..model.rigid_body import (
@@ -38,7 +39,7 @@ from ..model.rigid_body import (
 from ..model.rotors import prioritized_rotor_thrusts
 from . import layout as L
 from .bundles import Inputs, Stepwise
-from .kernel import summarise, tracking_step_law, true_disturbance
+from .kernel import fill_time_cache, summarise, tracking_step_law, true_disturbance
 
 
 class Flight(NamedTuple):
@@ -61,6 +62,11 @@ class Flight(NamedTuple):
     rec_rotor: np.ndarray  # (4, records)
     plant_dist: np.ndarray  # (1, 6, segments, ND): the disturbance segments
     sampled: np.ndarray  # (2 n + 1, 1, 6): sampled user functions, or (0, 1, 6)
+    geo_gains: np.ndarray  # (4,) the geometric controller's kx, kv, kR, kOmega
+    geo_limits: np.ndarray  # (7,) its limits (formflight.control.geometric.limits_row)
+    geo_rd: np.ndarray  # (9,) its R_d of the previous update
+    geo_out: np.ndarray  # (10,) its command, desired acceleration and R_d's Euler angles
+    geo_work: np.ndarray  # (3, 3, 3) its scratch
 
 
 class FlightSchedule(NamedTuple):
@@ -124,7 +130,10 @@ def fly(law, flight, ctrl, inputs, sched):
             used = (u + 1) % nd  # the oldest measurement held: taken nd - 1 updates ago
             for j in range(L.NPLANT):
                 X[0, j] = flight.ring[used, j]
-            tracking_step_law(law, t, 0.0 if u == 0 else ce * dt, ctrl, inputs)
+            if inputs.settings[0, L.I_KIND] == L.K_GEOMETRIC:
+                geometric_update(t, 0.0 if u == 0 else ce * dt, flight, ctrl, inputs)
+            else:
+                tracking_step_law(law, t, 0.0 if u == 0 else ce * dt, ctrl, inputs)
             held = ctrl.held
             thrust = held[0, L.H_U]
             tx = sched.arm * held[0, L.H_U + 1]
@@ -205,6 +214,33 @@ def fly(law, flight, ctrl, inputs, sched):
             break
 
 
+@jit
+def geometric_update(t, h, flight, ctrl, inputs):
+    """The geometric controller's update (:func:`formflight.control.geometric.geometric_command`) at the
+    measured state in ``ctrl.x[0, :12]``: its command into ``ctrl.held``, its signals into ``ctrl.aux``."""
+    fill_time_cache(t, 0, inputs, ctrl.disturbance, ctrl.reference, ctrl.role)
+    r = ctrl.reference[0]
+    out = flight.geo_out
+    geometric_command(ctrl.x[0], r, flight.geo_gains, inputs.model_params[0], flight.geo_limits, h, flight.geo_rd,
+                      out, flight.geo_work)
+    hi = ctrl.held[0]
+    ai = ctrl.aux[0]
+    for a in range(4):
+        hi[L.H_U + a] = out[a]
+        ai[L.A_U + a] = out[a]
+    for a in range(3):
+        hi[L.H_V + a] = out[4 + a]
+        ai[L.A_V + a] = out[4 + a]
+        ai[L.A_RP + a] = r[L.REF_POS + a]
+        ai[L.A_RV + a] = r[L.REF_VEL + a]
+        ai[L.A_RA + a] = r[L.REF_ACC + a]
+        ai[L.A_AR + a] = out[7 + a]
+        ai[L.A_ARV + a] = 0.0
+        ai[L.A_ARA + a] = 0.0
+    ai[L.A_ATTCMD] = out[7]
+    ai[L.A_ATTCMD + 1] = out[8]
+
+
 #: Names of the rigid body's states, for a divergence message.
 BODY_STATE_NAMES = (["position.x", "position.y", "position.z", "velocity.x", "velocity.y", "velocity.z",
                      "quaternion.w", "quaternion.x", "quaternion.y", "quaternion.z", "body_rate.p",
@@ -264,7 +300,8 @@ def simulate_flight(scenario):
         flight = Flight(body, row, np.zeros((4, R.NF)), np.zeros(R.NF), np.zeros(4), np.zeros(4), np.zeros((3, 6)),
                         noise, np.zeros((delay + 1, 12)), np.zeros(12), summ[i:i + 1], np.zeros(5, dtype=np.int64),
                         rec_state[i:i + 1], rec_aux[i:i + 1], rec_rotor[i], packed.dist[0, i:i + 1],
-                        np.ascontiguousarray(packed.dsamp[:, i:i + 1]))
+                        np.ascontiguousarray(packed.dsamp[:, i:i + 1]), packed.g[0, i, L.G_K1:L.G_K1 + 4].copy(),
+                        limits_row(v.limits), np.zeros(9), np.zeros(10), np.zeros((3, 3, 3)))
         ctrl = Stepwise(packed.x0[0, i:i + 1].copy(), np.zeros((1, L.NH)), np.zeros((1, L.NA)), np.zeros((1, L.NS)),
                         np.zeros((1, 6)), np.zeros((1, L.NREF)), np.full(1, L.R_RUN, dtype=np.int64),
                         np.empty(L.NWK))

@@ -23,7 +23,7 @@ index       content
 
 # The model's rows (vehicle parameters P_*, reference axis R_*, disturbance segment D_*) and the
 # laws' codes, named here too so that the kernel reads every index from this one module.
-from ..control.codes import K_FNTSM, K_NSTSTSM, K_REGISTERED, K_STSM, K_TSM, MAX_GAINS  # noqa: F401
+from ..control.codes import K_FNTSM, K_GEOMETRIC, K_NSTSTSM, K_REGISTERED, K_STSM, K_TSM, MAX_GAINS  # noqa: F401
 from ..model.rows import *  # noqa: F403
 
 # closed-loop state of one vehicle

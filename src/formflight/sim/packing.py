@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.gains import ControllerConfig, FNTSMGains, NSTSTSMGains, STSMGains
+from ..control.gains import ControllerConfig, FNTSMGains, GeometricGains, NSTSTSMGains, STSMGains
 from ..control.registry import LawGains, RegisteredLaw
 from ..core.errors import ConfigError
 from ..model.params import Limits
@@ -95,7 +95,9 @@ def write_law_gains(controller: ControllerConfig, row: np.ndarray) -> None:
     g = controller.gains
     z6 = (0.0,) * 6
     row[L.G_LAW:L.G_LAW + 6 * L.MAX_GAINS] = 0.0
-    if isinstance(g, LawGains):  # a registered law: its own block, channel by channel
+    if isinstance(g, GeometricGains):  # the geometric controller: kx, kv, kR, kOmega in G_K1's first four
+        surf, k1, k2, k3, pq, a, g1, r, eps = z6, (g.kx, g.kv, g.kR, g.kOmega, 0.0, 0.0), z6, z6, 1.0, 0.0, 0.0, 0.0, 0.0
+    elif isinstance(g, LawGains):  # a registered law: its own block, channel by channel
         for j in range(6):
             values = g.channel(j)
             row[L.G_LAW + L.MAX_GAINS * j:L.G_LAW + L.MAX_GAINS * j + len(values)] = values

@@ -17,7 +17,8 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from ..control.gains import ControllerConfig
+from ..control.gains import ControllerConfig, ControllerKind, GeometricGains
+from ..control.geometric import geometric_command, limits_row
 from ..control.registry import RegisteredLaw
 from ..core.errors import ConfigError, closest
 from ..core.validation import finite, nonnegative, positive
@@ -46,6 +47,27 @@ def set_scenario_loader(load: Callable[[str], Scenario]) -> None:
     """Let :meth:`TrackingController.from_scenario` take names and paths (the scenario files' loader)."""
     global _scenario_loader
     _scenario_loader = load
+
+
+def reference_rows_of(t: float, reference: Reference | Mapping) -> tuple[np.ndarray, float]:
+    """The kernel's reference rows (1, 4, NR) of a Reference, or of a mapping for the current instant (then as
+    a Taylor expansion about it), and the time to evaluate them at."""
+    if isinstance(reference, Reference):
+        return reference_rows(reference)[None], t
+    try:
+        p = np.asarray(reference["position"], float)
+        v = np.asarray(reference.get("velocity", np.zeros(3)), float)
+        a = np.asarray(reference.get("acceleration", np.zeros(3)), float)
+        psi = [float(reference.get(k, 0.0)) for k in ("psi", "psi_rate", "psi_acc")]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError("reference", type(reference).__name__,
+                          "a Reference or a mapping with 'position' (and optionally 'velocity', "
+                          "'acceleration', 'psi', 'psi_rate', 'psi_acc')") from exc
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and np.all(np.isfinite(a))
+            and all(math.isfinite(q) for q in psi)) or p.shape != (3,) or v.shape != (3,) or a.shape != (3,):
+        raise ConfigError("reference", {k: reference[k] for k in reference},
+                          "finite values: position, velocity, acceleration of 3 each, psi and its rates")
+    return taylor_reference_rows(p, v, a, psi)[None], 0.0  # an expansion about the current time
 
 
 class TrackingController:
@@ -99,6 +121,9 @@ class TrackingController:
                 raise ConfigError(name, value, f"a {cls.__name__}" + (" (e.g. formflight.preset('paper'))"
                                                                      if cls is VehicleParams else ""))
         self.config = config or ControllerConfig()
+        if self.config.kind is ControllerKind.GEOMETRIC:
+            raise ConfigError("config.kind", "geometric", "a channel law (the geometric controller steps as "
+                              "formflight.sim.stepwise.GeometricController)")
         self.params = params
         self.limits = limits or Limits()
         self.command_filter = command_filter or CommandFilter()
@@ -184,22 +209,7 @@ class TrackingController:
         return self._aux[0, L.A_S:L.A_S + 6].copy()
 
     def _reference_rows(self, t: float, reference: Reference | Mapping) -> tuple[np.ndarray, float]:
-        if isinstance(reference, Reference):
-            return reference_rows(reference)[None], t
-        try:
-            p = np.asarray(reference["position"], float)
-            v = np.asarray(reference.get("velocity", np.zeros(3)), float)
-            a = np.asarray(reference.get("acceleration", np.zeros(3)), float)
-            psi = [float(reference.get(k, 0.0)) for k in ("psi", "psi_rate", "psi_acc")]
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ConfigError("reference", type(reference).__name__,
-                              "a Reference or a mapping with 'position' (and optionally 'velocity', "
-                              "'acceleration', 'psi', 'psi_rate', 'psi_acc')") from exc
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and np.all(np.isfinite(a))
-                and all(math.isfinite(q) for q in psi)) or p.shape != (3,) or v.shape != (3,) or a.shape != (3,):
-            raise ConfigError("reference", {k: reference[k] for k in reference},
-                              "finite values: position, velocity, acceleration of 3 each, psi and its rates")
-        return taylor_reference_rows(p, v, a, psi)[None], 0.0  # an expansion about the current time
+        return reference_rows_of(t, reference)
 
     def update(self, t: float, state: np.ndarray, reference: Reference | Mapping) -> np.ndarray:
         """Advance to time t (s) with the measured 12-state and return ``[u1, u2, u3, u4]`` to hold
@@ -251,3 +261,62 @@ class TrackingController:
         u = self.update(t, state, reference)
         arm = self.params.arm_length
         return np.array([u[0], arm * u[1], arm * u[2], u[3]])
+
+
+class GeometricController:
+    """The geometric controller on SE(3) (:mod:`formflight.control.geometric`), called once per control
+    period, with the conventions of :class:`TrackingController` (the measured 12-state, a reference or a
+    mapping for the current instant, the command ``[u1, u2, u3, u4]``).
+
+    Parameters
+    ----------
+    gains : GeometricGains
+    params : VehicleParams
+        The nominal model (mass, inertia, arm, drag).
+    limits : Limits
+    """
+
+    def __init__(self, gains: GeometricGains | None = None, params: VehicleParams = PAPER,
+                 limits: Limits | None = None) -> None:
+        for name, value, cls in (("gains", gains, GeometricGains), ("params", params, VehicleParams),
+                                 ("limits", limits, Limits)):
+            if value is not None and not isinstance(value, cls):
+                raise ConfigError(name, value, f"a {cls.__name__}")
+        self.gains = gains or GeometricGains()
+        self.params = params
+        self.limits = limits or Limits()
+        self._g = np.array([self.gains.kx, self.gains.kv, self.gains.kR, self.gains.kOmega])
+        self._lim = limits_row(self.limits)
+        self._p = np.array(parameter_row(params))
+        self._out = np.zeros(10)
+        self._work = np.zeros((3, 3, 3))
+        self._rc = np.zeros((1, L.NREF))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous call (its time and desired attitude)."""
+        self._rd = np.zeros(9)
+        self._t: float | None = None
+
+    def update(self, t: float, state: np.ndarray, reference: Reference | Mapping) -> np.ndarray:
+        """The command ``[u1, u2, u3, u4]`` at time t (s) for the measured 12-state."""
+        t = finite("t", t)
+        x = np.asarray(state, dtype=float)
+        if x.shape != (12,) or not np.all(np.isfinite(x)):
+            raise ConfigError("state", x.shape if x.shape != (12,) else "non-finite",
+                              "12 finite values [x, y, z, phi, theta, psi, and their rates]")
+        if isinstance(reference, Reference):
+            e = reference.evaluate(t)
+            ref = [*e["position"], *e["velocity"], *e["acceleration"], float(e["psi"]), float(e["psi_rate"]),
+                   float(e["psi_acc"])]
+        else:
+            rows = reference_rows_of(t, reference)[0][0]  # the same mapping rules
+            ref = [*rows[:3, 0], *rows[:3, 1], *(2 * rows[:3, 2]), rows[3, 0], rows[3, 1], 2 * rows[3, 2]]
+        h = 0.0 if self._t is None else float(t) - self._t
+        if h < 0:
+            raise ConfigError("t", t, f">= the previous call's time {self._t}")
+        geometric_command(x, np.array(ref, dtype=float), self._g, self._p, self._lim, h, self._rd, self._out,
+                          self._work)
+        self._t = float(t)
+        return self._out[:4].copy()
+

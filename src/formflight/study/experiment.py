@@ -66,7 +66,8 @@ def with_kind(s: Scenario, kind: str, factor: float = 1.0, band: float = 0.0) ->
             g = scale_gains(g, factor)
         bands = c.bands if band == 0.0 else Bands(e2=c.bands.e2, s=(band,) * 6)
         vs.append(v.replace(controller=ControllerConfig(kind=kind, gains=g, observer=c.observer,
-                                                        use_observer=c.use_observer, bands=bands,
+                                                        use_observer=c.use_observer and kind != "geometric",
+                                                        bands=bands,
                                                         anti_windup=c.anti_windup)))
     return s.replace(vehicles=tuple(vs))
 
