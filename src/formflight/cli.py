@@ -409,6 +409,8 @@ def warmup(also_jit: bool, rebuild: bool) -> None:
         circle = scenario_file.load("paper-circle", {"sim.t_final": 0.01}).scenario
         engine.simulate_batch([circle, circle], threads=2, lanes=True)  # run_range_lanes (formflight.sim.lanes)
         build.stepper_outputs(2)  # tracking_step: the step-by-step controller (its first call, then one with h > 0)
+        flight = scenario_file.load("crazyflie-circle", {"sim.t_final": 0.01}).scenario
+        engine.simulate(flight)  # formflight.sim.flight.fly: the full rigid body (JIT only)
         click.echo(f"just-in-time kernel ready in numba's cache in {time.perf_counter() - t1:.1f} s")
     click.echo(f"runs use the {'ahead-of-time' if k.kind == 'aot' else 'just-in-time'} kernel")
 

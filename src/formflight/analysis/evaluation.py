@@ -186,9 +186,14 @@ def run_metrics(label: str, res: SimResult, analysis: dict[str, Any], extra: dic
                 ) -> dict[str, Any]:
     """Metrics of every vehicle of one run."""
     kinds = res.config["controller_kinds"]
+    vehicles = {v: vehicle_metrics(res, v, analysis) for v in res.vehicles}
+    for v in res.vehicles:  # a flight on the rigid body: the updates whose wrench the rotors could not give
+        s = res.summary.get(v, {})
+        if "saturated_updates" in s:
+            vehicles[v]["rotor_saturation"] = {"saturated_updates": s["saturated_updates"],
+                                               "control_updates": s["control_updates"]}
     return {"label": label, "controller": kinds, "status": res.status, "message": res.message,
-            "diverged_at": res.diverged_at, **(extra or {}),
-            "vehicles": {v: vehicle_metrics(res, v, analysis) for v in res.vehicles}}
+            "diverged_at": res.diverged_at, **(extra or {}), "vehicles": vehicles}
 
 
 def settings_of(res: SimResult) -> dict[str, Any]:

@@ -141,8 +141,9 @@ class _CompileNotice:
 
     def _is_driver(self, dispatcher) -> bool:
         fn = getattr(dispatcher, "py_func", None)
-        return (str(getattr(fn, "__module__", "")).endswith(".sim.kernel")
-                and getattr(fn, "__name__", None) in self.DRIVERS)
+        module = str(getattr(fn, "__module__", ""))
+        return ((module.endswith(".sim.kernel") and getattr(fn, "__name__", None) in self.DRIVERS)
+                or (module.endswith(".sim.flight") and getattr(fn, "__name__", None) == "fly"))
 
     def on_start(self, event) -> None:
         d = self._dispatcher(event)

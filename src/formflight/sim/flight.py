@@ -285,7 +285,12 @@ def simulate_flight(scenario):
     saturated = {}
     message, status, t_div = "ok", "ok", None
     seeds = np.random.SeedSequence(scenario.seed).spawn(nv)
-    law = packed.law.compiled() if packed.law is not None else None
+    law = None
+    if packed.law is not None:  # numba's JIT, handed the registered law's compiled functions
+        from ..control.registry import quiet_first_class_functions
+
+        quiet_first_class_functions()
+        law = packed.law.compiled()
     entry = fly
     for i, v in enumerate(scenario.vehicles):
         x12 = np.concatenate([v.position, v.attitude, v.velocity, v.rates])
