@@ -25,6 +25,9 @@ from formflight.scenarios.files import load
 from formflight.sim.config import Sensors
 
 ROT = ff.CRAZYFLIE.rotors
+#: The crazyflie scenarios' vehicle flown by the shipped PD cascade instead (its own gains and time scale)
+PD = {"vehicle.cf.controller.kind": "pd", "vehicle.cf.controller.gains": {}, "vehicle.cf.controller.time_scale": 1.0,
+      "vehicle.cf.controller.anti_windup": False}
 F_MAX = ROT.thrust_max
 unit = st.floats(0.0, 1.0)
 
@@ -206,13 +209,12 @@ def test_the_crazyflie_scenarios_take_the_time_scale_rule():
 
 def test_crazyflie_circle_nststsm_tracks_no_worse_than_the_pd_cascade():
     """Issue 17's first target, on the shipped scenario (dt 0.5 ms, control 2 ms, noise, seed 0): the
-    second-half RMS position error of NSTSTSM at most the PD baseline's (measured 5.3 mm against 9.6 mm),
+    second-half RMS position error of NSTSTSM at most the PD baseline's (measured 5.2 mm against 9.6 mm),
     no run diverging and every thrust within the rotors' (4 k_f w_max^2 = 0.596 N)."""
     f = load("crazyflie-circle")
     out = {}
     for kind in ("nststsm", "pd"):
-        over = {} if kind == "nststsm" else {"vehicle.cf.controller.kind": "pd", "vehicle.cf.controller.gains": {},
-                                             "vehicle.cf.controller.time_scale": 1.0}
+        over = {} if kind == "nststsm" else PD
         res = ff.simulate(load("crazyflie-circle", over).scenario)
         assert res.ok, res.message
         e = res.signal("position_error")[res.time >= 10.0]
@@ -268,8 +270,7 @@ def test_crazyflie_step_nststsm_settles_within_ten_percent_of_the_pd():
     """Issue 17's second target, on the shipped scenario (hover at 1 m, 0.5 m step on x at 3 s, noise,
     seed 0): NSTSTSM inside 2 cm no later than the PD plus 10 % (measured 1.598 s against 1.546 s)."""
     nst = ff.simulate(load("crazyflie-step").scenario)
-    pd = ff.simulate(load("crazyflie-step", {"vehicle.cf.controller.kind": "pd", "vehicle.cf.controller.gains": {},
-                                             "vehicle.cf.controller.time_scale": 1.0}).scenario)
+    pd = ff.simulate(load("crazyflie-step", PD).scenario)
     assert nst.ok and pd.ok
     t_nst, t_pd = _settle_after_step(nst), _settle_after_step(pd)
     assert t_nst <= 1.1 * t_pd, (t_nst, t_pd)

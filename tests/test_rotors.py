@@ -94,3 +94,13 @@ def test_a_run_with_rotors_keeps_every_rotor_in_range_and_the_attitude_first():
     assert f.min() >= -1e-12 * f_max and f.max() <= f_max * (1 + 1e-12)
     fb = np.array([rotor_thrusts(*row, KAPPA) for row in runs["box"].aux[:, 0, L.A_U:L.A_U + 4]])
     assert fb.min() < -0.1 * f_max or fb.max() > 1.1 * f_max  # the box limits alone ask more than the rotors give
+
+
+def test_the_plus_inputs_are_the_plus_mixer():
+    """rotor_thrusts (the paper's inputs to the + layout's thrusts) and mixer_matrix('+') describe one
+    vehicle: M f = [u1, l u2, l u3, u4] (to 1e-12 N; the reviewer's check that found u2's sign reversed)."""
+    from formflight.model.rotors import mixer_matrix
+
+    u = (4.0, 0.3, 0.2, 0.01)
+    f = np.array(rotor_thrusts(*u, KAPPA))
+    np.testing.assert_allclose(mixer_matrix("+", 0.1, KAPPA) @ f, [4.0, 0.1 * 0.3, 0.1 * 0.2, 0.01], atol=1e-12)

@@ -233,6 +233,10 @@ class ControllerConfig:
             raise ConfigError("controller.use_observer", self.use_observer, "true or false")
         if not isinstance(self.anti_windup, bool):
             raise ConfigError("controller.anti_windup", self.anti_windup, "true or false")
+        if self.anti_windup and kind not in (ControllerKind.NSTSTSM, ControllerKind.STSM):
+            raise ConfigError("controller.anti_windup", True, "false for a law without the integrator z of (34) "
+                              f"({kind.value if isinstance(kind, ControllerKind) else kind.name}: the anti-windup "
+                              "holds NSTSTSM's and STSM's)")
         if kind is ControllerKind.GEOMETRIC and self.use_observer:
             raise ConfigError("controller.use_observer", True, "false for the geometric controller (the law as "
                               "published has no disturbance observer)")

@@ -7,13 +7,14 @@ observer compensation as the sliding-mode laws (``u = b^-1 (-f + x_1d'' - d_hat 
 .. math::
     w = -k_p e_1 - k_d e_2 - k_i z, \\quad \\dot z = e_1,
 
-and reports ``s = e_2 + (k_p / k_d) e_1`` as its "sliding variable" (the error of the
-closed loop's slow mode). Default gains: position ``k_p = 6, k_d = 4`` (2.45 rad/s, damping 0.82),
-attitude ``k_p = 100, k_d = 20`` (10 rad/s, damping 1), ``k_i = 0``: the position gains of the PD
-cascade that flew the Crazyflie in issue 17's trials, its attitude gains (400, 40) lowered until
-this cascade, with model inversion and the attitude feed-forward, flies the rotors' 72 ms lag
-(docs/flying.md). Registered under ``"pd"`` the first time a scenario or the API names it
-(:func:`formflight.control.registry.registered`), so that importing formflight compiles nothing.
+and reports the weighted error ``s = e_2 + (k_p / k_d) e_1`` as its "sliding variable" (a
+figure for the tables and the chattering measures; nothing acts on it). Default gains: position
+``k_p = 6, k_d = 4`` (2.45 rad/s, damping 0.82), attitude ``k_p = 100, k_d = 20`` (10 rad/s,
+damping 1), ``k_i = 0``: the position gains of the PD cascade that flew the Crazyflie in issue 17's
+trials, its attitude gains (400, 40) lowered until this cascade, with model inversion and the
+attitude feed-forward, flies the rotors' 72 ms lag (docs/flying.md). Registered under ``"pd"`` the
+first time a scenario or the API names it (:func:`formflight.control.registry.registered`), so that
+importing formflight compiles nothing.
 """
 
 from __future__ import annotations

@@ -48,7 +48,8 @@ class Rotors:
     rotor_drag : float
         k_rd, N s/m per rad/s of summed rotor speed (0: none).
     rotor_inertia : float
-        J_r of one rotor about its axis, kg m^2: the gyroscopic torque ``-J_r (w x e3) sum_i s_i w_i``.
+        J_r of one rotor about its axis, kg m^2: the gyroscopic torque ``J_r (omega x e3) sum_i s_i w_i``
+        (``s_i`` the sign of rotor i's drag torque on the body, opposite to its spin).
     source : str
         Where the numbers come from.
     """

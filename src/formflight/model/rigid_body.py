@@ -10,7 +10,7 @@ rotation matrix ``R(q)``), ``omega`` the body rates, ``w_i`` the rotor speeds,
     \\dot q = \\tfrac12 q \\otimes (0, \\omega),
 
     J \\dot\\omega = \\tau - \\omega \\times J \\omega - k_\\tau \\omega
-        - J_r (\\omega \\times e_3) \\textstyle\\sum_i s_i w_i + J d_{\\phi\\theta\\psi}, \\quad
+        + J_r (\\omega \\times e_3) \\textstyle\\sum_i s_i w_i + J d_{\\phi\\theta\\psi}, \\quad
     \\dot w_i = (w_{i,cmd} - w_i) / \\tau_m,
 
 with ``[T, tau] = M f``, ``f_i = k_f w_i^2`` (:func:`formflight.model.rotors.mixer_matrix`) and the
@@ -195,7 +195,9 @@ def rigid_body_rates(s, command, d, b, out):
     ix, iy, iz = b[L.B_IX], b[L.B_IY], b[L.B_IZ]
     kt = b[L.B_KT]
     jr = b[L.B_JR] * spin
-    # omega x e3 = (wy, -wx, 0)
-    out[L.F_RATE] = (tx + wy * wz * (iy - iz) - kt * wx - jr * wy) / ix + d[3]
-    out[L.F_RATE + 1] = (ty + wx * wz * (iz - ix) - kt * wy + jr * wx) / iy + d[4]
+    # the rotors' angular momentum is -J_r sum_i s_i w_i e3 (s_i, the sign of a rotor's drag torque on the
+    # body, is opposite to its spin), so their gyroscopic torque -omega x h is +J_r (omega x e3) sum_i s_i w_i,
+    # with omega x e3 = (wy, -wx, 0)
+    out[L.F_RATE] = (tx + wy * wz * (iy - iz) - kt * wx + jr * wy) / ix + d[3]
+    out[L.F_RATE + 1] = (ty + wx * wz * (iz - ix) - kt * wy - jr * wx) / iy + d[4]
     out[L.F_RATE + 2] = (tz + wx * wy * (ix - iy) - kt * wz) / iz + d[5]

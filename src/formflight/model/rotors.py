@@ -6,12 +6,12 @@ The inputs of (1) are ``u1`` (total thrust, N), ``u2, u3`` (roll and pitch input
 +x, +y, -x, -y (rotors 1 and 3 spinning one way, 2 and 4 the other) give
 
 .. math::
-    u_1 = f_1 + f_2 + f_3 + f_4, \\quad u_2 = f_4 - f_2, \\quad u_3 = f_3 - f_1, \\quad
+    u_1 = f_1 + f_2 + f_3 + f_4, \\quad u_2 = f_2 - f_4, \\quad u_3 = f_3 - f_1, \\quad
     u_4 = \\kappa (f_1 - f_2 + f_3 - f_4),
 
 with ``kappa`` the propellers' drag-torque to thrust ratio (m). Each rotor gives ``0 <= f_i <= F``.
 Inverting: with ``a = f1 + f3 = (u1 + u4/kappa)/2`` and ``b = f2 + f4 = (u1 - u4/kappa)/2``,
-``f1 = (a - u3)/2``, ``f3 = (a + u3)/2``, ``f2 = (b - u2)/2``, ``f4 = (b + u2)/2``; so the rotors are
+``f1 = (a - u3)/2``, ``f3 = (a + u3)/2``, ``f2 = (b + u2)/2``, ``f4 = (b - u2)/2``; so the rotors are
 within their range exactly when ``|u3| <= a <= 2F - |u3|`` and ``|u2| <= b <= 2F - |u2|``.
 
 :func:`prioritized_inputs` chooses, for a command the rotors cannot give, the inputs they can give,
@@ -34,13 +34,13 @@ def rotor_thrusts(u1, u2, u3, u4, kappa):
     yaw = u4 / kappa
     a = 0.5 * (u1 + yaw)
     b = 0.5 * (u1 - yaw)
-    return 0.5 * (a - u3), 0.5 * (b - u2), 0.5 * (a + u3), 0.5 * (b + u2)
+    return 0.5 * (a - u3), 0.5 * (b + u2), 0.5 * (a + u3), 0.5 * (b - u2)
 
 
 @jit_inline
 def inputs_from_thrusts(f1, f2, f3, f4, kappa):
     """The inputs ``(u1, u2, u3, u4)`` of the rotor thrusts ``f1 ... f4`` (module docstring)."""
-    return f1 + f2 + f3 + f4, f4 - f2, f3 - f1, kappa * (f1 - f2 + f3 - f4)
+    return f1 + f2 + f3 + f4, f2 - f4, f3 - f1, kappa * (f1 - f2 + f3 - f4)
 
 
 @jit_inline

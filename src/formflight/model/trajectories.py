@@ -75,6 +75,8 @@ class Axis:
             object.__setattr__(self, n, finite(f"reference.{n}", getattr(self, n)))
         if self.step_time != math.inf:
             object.__setattr__(self, "step_time", finite("reference.step_time", self.step_time))
+        elif self.step != 0.0:
+            raise ConfigError("reference.step_time", self.step_time, f"a finite time for the step of {self.step:g}")
 
 @dataclass(frozen=True)
 class Reference:

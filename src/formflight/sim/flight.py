@@ -104,7 +104,9 @@ def fly(law, flight, ctrl, inputs, sched):
     cmd = flight.command
     f = flight.thrusts
     dc = flight.disturbance
-    psi_turns = 0.0  # psi unwrapped: whole turns added to the sensor's (-pi, pi]
+    # psi unwrapped: whole turns added to the sensor's (-pi, pi], the first of them those of the initial yaw
+    measured_state(s, meas)
+    psi_turns = 2.0 * math.pi * round((X[0, L.PSI] - meas[5]) / (2.0 * math.pi))
     psi_last = 0.0
     for k in range(n + 1):
         t = k * dt
@@ -282,8 +284,9 @@ def simulate_flight(scenario):
     rec_rotor = np.zeros((nv, 4, nrec))
     summ = np.zeros((nv, L.NM))
     summ[:, L.M_TOUT:L.M_TOUT + 3] = -1.0
-    saturated = {}
+    saturated, updates = {}, {}
     message, status, t_div = "ok", "ok", None
+    first = None  # (step, status code, vehicle, state) of the earliest divergence
     seeds = np.random.SeedSequence(scenario.seed).spawn(nv)
     law = None
     if packed.law is not None:  # numba's JIT, handed the registered law's compiled functions
@@ -318,21 +321,27 @@ def simulate_flight(scenario):
                                float(v.model_params.arm_length))
         entry(law, flight, ctrl, inputs, sched)
         saturated[v.name] = int(flight.status[4])
+        updates[v.name] = n_upd
         code = int(flight.status[0])
-        if code != L.S_OK and t_div is None:
+        if code != L.S_OK:  # each vehicle flies on its own: each one that diverged stops there
             step = int(flight.status[1])
             last = (step - 1) // sim.record_every
             rec_state[i, :, last + 1:] = np.nan
             rec_aux[i, :, last + 1:] = np.nan
             rec_rotor[i, :, last + 1:] = np.nan
-            t_div = step * sim.dt
-            status = STATUS_TEXT[code]
-            message = (f"{status} at t = {t_div:.6g} s (step {step}, dt = {sim.dt:g} s): vehicle {v.name!r}, "
-                       f"state {BODY_STATE_NAMES[int(flight.status[3])]} of the rigid body")
+            updates[v.name] = (step - 1) // sim.control_every + 1
+            if first is None or step < first[0]:  # the result reports the earliest
+                first = (step, code, v.name, int(flight.status[3]))
+    if first is not None:
+        step, code, name, state = first
+        t_div = step * sim.dt
+        status = STATUS_TEXT[code]
+        message = (f"{status} at t = {t_div:.6g} s (step {step}, dt = {sim.dt:g} s): vehicle {name!r}, "
+                   f"state {BODY_STATE_NAMES[state]} of the rigid body")
     summary = online_summary(scenario, summ, t_div)
     for name, count in saturated.items():
         summary[name]["saturated_updates"] = count
-        summary[name]["control_updates"] = n_upd
+        summary[name]["control_updates"] = updates[name]
     return SimResult(time=np.arange(nrec) * sim.dt * sim.record_every, vehicles=tuple(v.name for v in scenario.vehicles),
                      state=rec_state.transpose(2, 0, 1), aux=rec_aux.transpose(2, 0, 1),
                      config=resolved_config(scenario), seed=scenario.seed, status=status, message=message,

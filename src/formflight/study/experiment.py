@@ -68,7 +68,7 @@ def with_kind(s: Scenario, kind: str, factor: float = 1.0, band: float = 0.0) ->
         vs.append(v.replace(controller=ControllerConfig(kind=kind, gains=g, observer=c.observer,
                                                         use_observer=c.use_observer and kind != "geometric",
                                                         bands=bands,
-                                                        anti_windup=c.anti_windup)))
+                                                        anti_windup=c.anti_windup and kind in ("nststsm", "stsm"))))
     return s.replace(vehicles=tuple(vs))
 
 
