@@ -338,3 +338,27 @@ def test_the_geometric_controller_is_refused_where_it_cannot_run():
         ff.simulate(ff.Scenario(vehicles=(ff.VehicleSpec(name="uav", reference=ff.hover(), controller=c),)))
     with pytest.raises(ff.ConfigError, match="GeometricController"):
         ff.TrackingController(c)
+
+
+def test_an_initial_yaw_beyond_pi_is_held_not_turned_a_full_circle():
+    """Start at psi = 3.5 rad holding psi_d = 3.5 (a hover): the sensors' yaw continues the initial one
+    (before the fix they wrapped it to -2.78 rad and the law turned the vehicle 2 pi). Over 2 s the yaw
+    stays within 0.05 rad of 3.5 (noise off)."""
+    f = load("crazyflie-step", {"vehicle.cf.reference": {"kind": "hover", "z": 1.0, "psi": 3.5},
+                                "vehicle.cf.attitude": [0.0, 0.0, 3.5], "vehicle.cf.sensors": {}, "sim.t_final": 2.0})
+    res = ff.simulate(f.scenario)
+    assert res.ok and np.abs(res.signal("attitude")[:, 2] - 3.5).max() < 0.05
+
+
+def test_every_vehicle_that_diverges_stops_and_the_earliest_is_reported():
+    """Two Crazyflies on the paper's gains (lam = 1) flip, at different times (one starts higher): both are
+    NaN after their divergence, and the message names the first."""
+    f = load("crazyflie-circle", {"vehicle.cf.controller.time_scale": 1.0, "sim.command_filter.wn": 100.0,
+                                  "sim.divergence_bound": 50.0, "sim.t_final": 5.0})
+    a = f.scenario.vehicles[0]
+    b = a.replace(name="cf2", position=(0.0, 0.0, 0.5))
+    res = ff.simulate(f.scenario.replace(vehicles=(a, b)))
+    assert not res.ok
+    assert np.isnan(res.signal("position", "cf")[-1]).all() and np.isnan(res.signal("position", "cf2")[-1]).all()
+    first = [np.argmax(np.isnan(res.signal("position", v)[:, 0])) for v in ("cf", "cf2")]
+    assert f"vehicle {('cf', 'cf2')[int(np.argmin(first))]!r}" in res.message
