@@ -118,7 +118,7 @@ def _rates_both(x12, wrench):
 
     initial_rigid_state(x12, b, s)
     ds = np.empty(R.NF)
-    rigid_body_rates(s, np.array(wrench), np.zeros(6), b, ds)
+    rigid_body_rates(s, np.array(wrench), np.zeros(6), np.zeros(3), np.ones(4), b, ds)
     # Euler-angle accelerations by a central difference of the Euler rates along the flow (h = 1e-6 s)
     h = 1e-6
 

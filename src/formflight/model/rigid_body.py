@@ -6,16 +6,18 @@ The paper's model (1)-(2) takes Euler-angle accelerations to be the torques over
 rotation matrix ``R(q)``), ``omega`` the body rates, ``w_i`` the rotor speeds,
 
 .. math::
-    \\dot p = v, \\quad m \\dot v = R (T e_3 + F_{rd}) - k_d v - m g e_3 + m d_{xyz}, \\quad
+    \\dot p = v, \\quad m \\dot v = R (T e_3 + F_{rd}) - k_d (v - w) - m g e_3 + m d_{xyz}, \\quad
     \\dot q = \\tfrac12 q \\otimes (0, \\omega),
 
     J \\dot\\omega = \\tau - \\omega \\times J \\omega - k_\\tau \\omega
         + J_r (\\omega \\times e_3) \\textstyle\\sum_i s_i w_i + J d_{\\phi\\theta\\psi}, \\quad
     \\dot w_i = (w_{i,cmd} - w_i) / \\tau_m,
 
-with ``[T, tau] = M f``, ``f_i = k_f w_i^2`` (:func:`formflight.model.rotors.mixer_matrix`) and the
-rotor drag ``F_rd = -k_rd (sum_i w_i) (v_bx, v_by, 0)``, ``v_b = R^T v`` (the lumped ``k_d`` only
-for a vehicle without rotor drag). Without rotors (``B_ROTORS`` 0) the commanded wrench acts as
+with ``[T, tau] = M f``, ``f_i = eta_i k_f w_i^2`` (:func:`formflight.model.rotors.mixer_matrix`;
+``eta_i`` the rotor's effectiveness, 1 but for a fault) and the rotor drag
+``F_rd = -k_rd (sum_i w_i) (v_bx, v_by, 0)`` on the air-relative velocity ``v_b = R^T (v - w)``, w the
+wind (:mod:`formflight.model.wind`; the lumped ``k_d`` only for a vehicle without rotor drag).
+Without rotors (``B_ROTORS`` 0) the commanded wrench acts as
 it is. Disturbances ``d`` are the paper's accelerations; the attitude ones act about the body axes.
 
 The rows: state :data:`formflight.model.rows.F_POS` ..., parameters ``B_*`` of the same module.
@@ -141,26 +143,27 @@ def initial_rigid_state(x12, b, out):
 
 
 @jit
-def rigid_body_rates(s, command, d, b, out):
+def rigid_body_rates(s, command, d, wind, eff, b, out):
     """The rates of the rigid-body state ``s`` (module docstring) into ``out``.
 
     ``command``: the rotor speed commands (rad/s) for a vehicle with rotors, else the wrench
-    ``[T, tau_x, tau_y, tau_z]`` (N, N m); ``d`` the six disturbance accelerations; ``b`` the
-    parameter row of :func:`rigid_body_row`.
+    ``[T, tau_x, tau_y, tau_z]`` (N, N m); ``d`` the six disturbance accelerations; ``wind`` the wind
+    velocity (3, m/s, inertial); ``eff`` the rotors' effectiveness (4); ``b`` the parameter row of
+    :func:`rigid_body_row`.
     """
     q0, q1, q2, q3 = s[L.F_QUAT], s[L.F_QUAT + 1], s[L.F_QUAT + 2], s[L.F_QUAT + 3]
     wx, wy, wz = s[L.F_RATE], s[L.F_RATE + 1], s[L.F_RATE + 2]
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_matrix(q0, q1, q2, q3)
-    vx, vy, vz = s[L.F_VEL], s[L.F_VEL + 1], s[L.F_VEL + 2]
+    vx, vy, vz = s[L.F_VEL] - wind[0], s[L.F_VEL + 1] - wind[1], s[L.F_VEL + 2] - wind[2]  # air-relative
     fbx = 0.0
     fby = 0.0
     spin = 0.0
     if b[L.B_ROTORS] > 0.0:
         kf = b[L.B_KF]
-        f0 = kf * s[L.F_ROTOR] ** 2
-        f1 = kf * s[L.F_ROTOR + 1] ** 2
-        f2 = kf * s[L.F_ROTOR + 2] ** 2
-        f3 = kf * s[L.F_ROTOR + 3] ** 2
+        f0 = eff[0] * kf * s[L.F_ROTOR] ** 2
+        f1 = eff[1] * kf * s[L.F_ROTOR + 1] ** 2
+        f2 = eff[2] * kf * s[L.F_ROTOR + 2] ** 2
+        f3 = eff[3] * kf * s[L.F_ROTOR + 3] ** 2
         thrust = f0 + f1 + f2 + f3
         m = L.B_MIX
         tx = b[m + 4] * f0 + b[m + 5] * f1 + b[m + 6] * f2 + b[m + 7] * f3

@@ -35,9 +35,11 @@ from ..control.registry import LawGains, RegisteredLaw
 from ..core.errors import ConfigError, closest
 from ..core.validation import finite, nonnegative, positive
 from ..model import disturbances as D
+from ..model.faults import RotorFault
 from ..model.observers import ObserverGains
 from ..model.params import Limits, VehicleParams, preset
 from ..model.trajectories import Axis, Reference, circle, hover, s_curve, step
+from ..model.wind import Gust, Wind
 from ..sim import stepwise
 from ..sim.config import MAX_DT, CommandFilter, Scenario, Sensors, SimConfig, VehicleSpec
 from .schema import REQUIRED, Bool, Either, Kinded, Num, Str, StrList, Table, TableList, Vec
@@ -177,6 +179,24 @@ _vehicle = Table({
                       "rate_noise": Num(0.0, "on the Euler rates", "rad/s", lo=0),
                       "delay": Num(0.0, "measurement delay, whole control periods", "s", lo=0)},
                      "what the controller measures (plant 'rigid-body' only)"),
+    "wind": Table({"mean": Vec(3, [0.0, 0.0, 0.0], "mean wind (inertial x, y, z)", "m/s"),
+                   "turbulence": Bool(False, "Dryden turbulence (MIL-F-8785C low altitude)"),
+                   "speed_at_6m": Num(None, "W20, the wind speed at 6 m that sets the turbulence's intensities "
+                                            "(default: the mean wind's horizontal speed)", "m/s", lo=0),
+                   "altitude": Num(1.0, "altitude that sets the length scales (the model takes at least 10 ft)",
+                                   "m", lo=0, lo_open=True),
+                   "gust": Table({"start": Num(REQUIRED, unit="s"),
+                                  "rise": Num(REQUIRED, "rise time of the 1-cosine", "s", lo=0, lo_open=True),
+                                  "amplitude": Vec(3, REQUIRED, "gust velocity", "m/s"),
+                                  "hold": Num(0.0, "time held at the amplitude", "s", lo=0)},
+                                 "a discrete 1-cosine gust", default=None)},
+                  "wind through the drag model (plant 'rigid-body' only)", default=None),
+    "fault": TableList(Table({"rotor": Num(REQUIRED, "rotor number", integer=True, lo=1, hi=4),
+                              "at": Num(REQUIRED, "start of the fault", "s"),
+                              "kind": Str("loss", "loss of effectiveness or a stuck rotor", ("loss", "stuck")),
+                              "fraction": Num(0.0, "lost fraction of thrust (loss)", lo=0, hi=1),
+                              "speed": Num(0.0, "the speed it sticks at (stuck)", "rad/s", lo=0)}),
+                       "rotor faults (plant 'rigid-body' with rotors only)", default=[], min_len=0),
     "model_error": Table({"mass": Num(0.0, "the controller's mass off by this fraction", lo=-0.9, hi=10),
                           "inertia": Num(0.0, "its inertia off by this fraction", lo=-0.9, hi=10)},
                          "parameter mismatch: the controller's model is model (or params) scaled by 1 + error"),
@@ -513,7 +533,18 @@ def _build_vehicle(path: str, v: dict[str, Any]) -> VehicleSpec:
                        velocity=v["velocity"], rates=v["rates"],
                        disturbance=_disturbance_from(f"{path}.disturbance", v["disturbance"]), limits=limits,
                        actuator_lag=lag, plant=v["plant"],
-                       sensors=_wrap(f"{path}.sensors", lambda: Sensors(**v["sensors"])))
+                       sensors=_wrap(f"{path}.sensors", lambda: Sensors(**v["sensors"])),
+                       wind=_wind_from(f"{path}.wind", v["wind"]),
+                       faults=tuple(_wrap(f"{path}.fault[{k}]", lambda f=f: RotorFault(**f))
+                                    for k, f in enumerate(v["fault"])))
+
+
+def _wind_from(path: str, w: dict[str, Any] | None) -> Wind | None:
+    if w is None:
+        return None
+    gust = None if w["gust"] is None else _wrap(f"{path}.gust", lambda: Gust(**w["gust"]))
+    return _wrap(path, lambda: Wind(mean=w["mean"], turbulence=w["turbulence"], speed_at_6m=w["speed_at_6m"],
+                                    altitude=w["altitude"], gust=gust))
 
 
 # TrackingController.from_scenario takes names and paths through this module's loader

@@ -20,8 +20,10 @@ from ..control.registry import RegisteredLaw
 from ..core.errors import ConfigError, closest
 from ..core.validation import finite, nonnegative, positive
 from ..model.disturbances import NONE, Disturbance, per_channel
+from ..model.faults import RotorFault
 from ..model.params import PAPER, Limits, VehicleParams
 from ..model.trajectories import Reference
+from ..model.wind import Wind
 
 
 class Integrator(enum.StrEnum):
@@ -242,6 +244,10 @@ class VehicleSpec:
         the parameters' rotors, flown by the sampled controller (:mod:`formflight.sim.flight`).
     sensors : Sensors
         Measurement noise and delay (the rigid-body plant only).
+    wind : Wind or None
+        The wind (:mod:`formflight.model.wind`; the rigid-body plant only).
+    faults : tuple of RotorFault
+        Rotor faults (:mod:`formflight.model.faults`; the rigid-body plant with rotors only).
     """
 
     name: str
@@ -259,6 +265,8 @@ class VehicleSpec:
     actuator_lag: float = 0.0
     plant: Plant = Plant.PAPER
     sensors: Sensors = field(default_factory=Sensors)
+    wind: Wind | None = None
+    faults: tuple[RotorFault, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -281,6 +289,18 @@ class VehicleSpec:
                               closest(str(self.plant), names)) from None
         if not isinstance(self.sensors, Sensors):
             raise ConfigError(f"vehicle.{self.name}.sensors", self.sensors, "a Sensors")
+        if self.wind is not None and not isinstance(self.wind, Wind):
+            raise ConfigError(f"vehicle.{self.name}.wind", self.wind, "a Wind or None")
+        object.__setattr__(self, "faults", tuple(self.faults))
+        for f in self.faults:
+            if not isinstance(f, RotorFault):
+                raise ConfigError(f"vehicle.{self.name}.faults", f, "RotorFault objects")
+        if self.plant is Plant.PAPER and (self.wind is not None and not self.wind.calm):
+            raise ConfigError(f"vehicle.{self.name}.wind", self.wind, "no wind on the paper's plant (its "
+                              "disturbances are additive signals); plant = 'rigid-body' for wind")
+        if self.faults and (self.plant is Plant.PAPER or self.params.rotors is None):
+            raise ConfigError(f"vehicle.{self.name}.faults", [f.kind for f in self.faults], "none but on the "
+                              "rigid-body plant with rotors (plant = 'rigid-body', a preset with rotors)")
         if self.plant is Plant.PAPER and not self.sensors.ideal:
             raise ConfigError(f"vehicle.{self.name}.sensors", self.sensors, "no noise or delay on the paper's "
                               "plant (its controller is integrated with it); plant = 'rigid-body' for sensors")

@@ -30,6 +30,7 @@ import numpy as np
 from ..control.geometric import geometric_command, limits_row
 from ..core.jit import jit
 from ..model import rows as R
+from ..model.faults import fault_arrays
 from ..model.rigid_body import (
     initial_rigid_state,
     measured_state,
@@ -67,6 +68,13 @@ class Flight(NamedTuple):
     geo_rd: np.ndarray  # (9,) its R_d of the previous update
     geo_out: np.ndarray  # (10,) its command, desired acceleration and R_d's Euler angles
     geo_work: np.ndarray  # (3, 3, 3) its scratch
+    wind: np.ndarray  # (2 n + 1, 3) the wind on the half-step grid, or (0, 3) for none
+    fault_time: np.ndarray  # (4,) when each rotor loses effectiveness (inf: never)
+    fault_eff: np.ndarray  # (4,) its effectiveness from then on
+    stuck_time: np.ndarray  # (4,) when each rotor sticks (inf: never)
+    stuck_speed: np.ndarray  # (4,) at which speed (rad/s)
+    eff: np.ndarray  # (4,) work: the effectiveness at a stage's time
+    calm: np.ndarray  # (3,) zeros: the wind where there is none
 
 
 class FlightSchedule(NamedTuple):
@@ -104,6 +112,7 @@ def fly(law, flight, ctrl, inputs, sched):
     cmd = flight.command
     f = flight.thrusts
     dc = flight.disturbance
+    windy = flight.wind.shape[0] > 0
     # psi unwrapped: whole turns added to the sensor's (-pi, pi], the first of them those of the initial yaw
     measured_state(s, meas)
     psi_turns = 2.0 * math.pi * round((X[0, L.PSI] - meas[5]) / (2.0 * math.pi))
@@ -111,6 +120,10 @@ def fly(law, flight, ctrl, inputs, sched):
     for k in range(n + 1):
         t = k * dt
         _plant_disturbance(t, 2 * k, flight.plant_dist, flight.sampled, dc[0])
+        if rotors:  # a stuck rotor turns at its speed whatever it is told
+            for i in range(4):
+                if t >= flight.stuck_time[i]:
+                    s[R.F_ROTOR + i] = flight.stuck_speed[i]
         measured_state(s, meas)
         if k > 0:
             dpsi = meas[5] + psi_turns - psi_last
@@ -149,6 +162,8 @@ def fly(law, flight, ctrl, inputs, sched):
                     flight.status[4] += 1
                 for i in range(4):
                     cmd[i] = math.sqrt(f[i] / kf)
+                    if t >= flight.stuck_time[i]:
+                        cmd[i] = flight.stuck_speed[i]
                     if b[R.B_TAU] <= 0.0:
                         s[R.F_ROTOR + i] = cmd[i]
             else:
@@ -168,8 +183,10 @@ def fly(law, flight, ctrl, inputs, sched):
             # the delivered wrench, as u1 ... u4
             if rotors:
                 kf = b[R.B_KF]
-                w0, w1, w2, w3 = (kf * s[R.F_ROTOR] ** 2, kf * s[R.F_ROTOR + 1] ** 2, kf * s[R.F_ROTOR + 2] ** 2,
-                                  kf * s[R.F_ROTOR + 3] ** 2)
+                for i in range(4):
+                    flight.eff[i] = flight.fault_eff[i] if t >= flight.fault_time[i] else 1.0
+                w0, w1, w2, w3 = (flight.eff[0] * kf * s[R.F_ROTOR] ** 2, flight.eff[1] * kf * s[R.F_ROTOR + 1] ** 2,
+                                  flight.eff[2] * kf * s[R.F_ROTOR + 2] ** 2, flight.eff[3] * kf * s[R.F_ROTOR + 3] ** 2)
                 m = R.B_MIX
                 flight.rec_state[0, L.ACT, r] = w0 + w1 + w2 + w3
                 for a in range(1, 4):
@@ -196,7 +213,12 @@ def fly(law, flight, ctrl, inputs, sched):
                 h = dt if stg == 3 else 0.5 * dt
                 for j in range(R.NF):
                     st[j] = s[j] + h * kk[stg - 1, j]
-            rigid_body_rates(st, cmd, dc[0 if stg == 0 else (2 if stg == 3 else 1)], b, kk[stg])
+            tc = 0 if stg == 0 else (2 if stg == 3 else 1)  # the stage's time: t, t + dt/2, t + dt
+            ts = t + 0.5 * tc * dt
+            for i in range(4):
+                flight.eff[i] = flight.fault_eff[i] if ts >= flight.fault_time[i] else 1.0
+            w = flight.wind[2 * k + tc] if windy else flight.calm
+            rigid_body_rates(st, cmd, dc[tc], w, flight.eff, b, kk[stg])
         for j in range(R.NF):
             s[j] += dt / 6.0 * (kk[0, j] + 2.0 * kk[1, j] + 2.0 * kk[2, j] + kk[3, j])
         qn = math.sqrt(s[R.F_QUAT] ** 2 + s[R.F_QUAT + 1] ** 2 + s[R.F_QUAT + 2] ** 2 + s[R.F_QUAT + 3] ** 2)
@@ -287,7 +309,7 @@ def simulate_flight(scenario):
     saturated, updates = {}, {}
     message, status, t_div = "ok", "ok", None
     first = None  # (step, status code, vehicle, state) of the earliest divergence
-    seeds = np.random.SeedSequence(scenario.seed).spawn(nv)
+    seeds = np.random.SeedSequence(scenario.seed).spawn(2 * nv)  # each vehicle's noise, then its wind
     law = None
     if packed.law is not None:  # numba's JIT, handed the registered law's compiled functions
         from ..control.registry import quiet_first_class_functions
@@ -305,11 +327,15 @@ def simulate_flight(scenario):
                            sensors.rate_noise], 3)
         noise = np.random.default_rng(seeds[i]).standard_normal((n_upd, 12)) * sigma
         delay = sensors.delay_updates(sim.control_period)
+        wind = (np.zeros((0, 3)) if v.wind is None or v.wind.calm else
+                np.ascontiguousarray(v.wind.series(2 * n + 1, sim.dt / 2, seeds[nv + i])))
+        faults = fault_arrays(v.faults, v.params.rotors.speed_max if v.params.rotors is not None else np.inf)
         flight = Flight(body, row, np.zeros((4, R.NF)), np.zeros(R.NF), np.zeros(4), np.zeros(4), np.zeros((3, 6)),
                         noise, np.zeros((delay + 1, 12)), np.zeros(12), summ[i:i + 1], np.zeros(5, dtype=np.int64),
                         rec_state[i:i + 1], rec_aux[i:i + 1], rec_rotor[i], packed.dist[0, i:i + 1],
                         np.ascontiguousarray(packed.dsamp[:, i:i + 1]), packed.g[0, i, L.G_K1:L.G_K1 + 4].copy(),
-                        limits_row(v.limits), np.zeros(9), np.zeros(10), np.zeros((3, 3, 3)))
+                        limits_row(v.limits), np.zeros(9), np.zeros(10), np.zeros((3, 3, 3)),
+                        wind, *faults, np.ones(4), np.zeros(3))
         ctrl = Stepwise(packed.x0[0, i:i + 1].copy(), np.zeros((1, L.NH)), np.zeros((1, L.NA)), np.zeros((1, L.NS)),
                         np.zeros((1, 6)), np.zeros((1, L.NREF)), np.full(1, L.R_RUN, dtype=np.int64),
                         np.empty(L.NWK))
