@@ -367,6 +367,42 @@ def reproduce(out: Path, sensitivity: bool, figure_formats, force: bool) -> None
 
 
 @main.command()
+@click.argument("scenario")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
+@click.option("--factor", "factors", multiple=True, help="A factor to vary (repeatable; default all: "
+              "formflight.study.robustness.FACTORS).")
+@click.option("--law", "laws", multiple=True, help="A law to fly (repeatable; default nststsm, stsm, fntsm, pd, "
+              "geometric).")
+@click.option("--levels", type=click.IntRange(min=1, max=10), help="The first N levels of each factor's grid "
+              "(default all ten).")
+@click.option("--bound", type=click.FloatRange(min=0, min_open=True), default=0.1, show_default=True,
+              help="The steady maximum position error (m) within which a run succeeds.")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override any key of the scenario first.")
+@click.option("--no-figures", is_flag=True, help="Skip the figures.")
+@click.option("--force", is_flag=True, help="Replace an existing OUT whole.")
+@_guard
+def robustness(scenario: str, out: Path, factors, laws, levels, bound: float, sets, no_figures: bool,
+               force: bool) -> None:
+    """How each law holds up on SCENARIO (one vehicle): one factor at a time over its grid, every law;
+    rows, tables, survival and figures into OUT, whole or not at all."""
+    if not no_figures:
+        _require("matplotlib", "plot", "figures", "pass --no-figures")
+    from .scenarios.files import load
+    from .study.outputs import output_target
+    from .study.robustness import run_robustness, write_robustness
+
+    sf = load(scenario, _overrides(None, None, sets))
+    with output_target(out, force) as target:
+        t0 = time.perf_counter()
+        with announce_compilation(_to_stderr):
+            rows = run_robustness(sf, factors or None, laws or None, levels, bound)
+        write_robustness(rows, sf, target, figures=not no_figures, force=force, bound=bound)
+    ok = sum(r.success for r in rows)
+    click.echo(f"{sf.name}: {len(rows)} runs in {time.perf_counter() - t0:.1f} s, {ok} within {bound:g} m; "
+               f"survival in {out / 'survival.md'}")
+
+
+@main.command()
 @click.option("--jit/--no-jit", "also_jit", default=False, show_default=True,
               help="Also compile numba's just-in-time kernel into its cache (the fallback, and what the tests use).")
 @click.option("--rebuild", is_flag=True, help="Build the ahead-of-time kernel even where a valid one exists.")

@@ -240,3 +240,27 @@ def inputs(series: Series, title: str, out: Path, name: str, written: list[Path]
     comps = [(0, "u1", "N"), (1, "roll l u2", "N m, symlog"), (2, "pitch l u3", "N m, symlog"),
              (3, "yaw u4", "N m, symlog")]
     derived_channels(series, arrays, comps, title, out, name, written, zoom=zoom, symlog={1: 1.0, 2: 1.0, 3: 0.1})
+
+
+def robustness_curves(rows, factor: str, unit: str, title: str, out: Path, name: str, written: list[Path]) -> None:
+    """One factor of a robustness study: each law's steady RMS position error against the factor's level
+    (log scale), failed runs marked with a cross at the top of the axes (a row per law)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    mine = [r for r in rows if r.factor == factor]
+    for k, law in enumerate(dict.fromkeys(r.law for r in mine)):
+        rs = [r for r in mine if r.law == law]
+        x = np.array([r.level for r in rs])
+        y = np.array([r.steady_rms if r.success else np.nan for r in rs])
+        line, = ax.plot(x, y, "o-", color=color(law, k), label=_label(law), ms=4)
+        bad = np.array([not r.success for r in rs])
+        if bad.any():
+            ax.plot(x[bad], np.full(bad.sum(), 1.0 - 0.04 * k), "x", color=line.get_color(), ms=8, clip_on=False,
+                    transform=ax.get_xaxis_transform())  # one row of crosses per law, at the top
+    ax.set_yscale("log")
+    ax.set_xlabel(f"{factor} ({unit})")
+    ax.set_ylabel("steady RMS position error (m)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    save(fig, out, name, written)

@@ -55,6 +55,7 @@ _params = Table({
     "inertia": Vec(3, None, "(Ix, Iy, Iz)", "kg m^2", lo=0, lo_open=True),
     "drag_translational": Num(None, "kd", "N s/m", lo=0),
     "drag_rotational": Num(None, "ktau", "N m s/rad", lo=0),
+    "motor_time_constant": Num(None, "the preset's rotors' motor time constant", "s", lo=0, hi=1),
 }, "vehicle parameters (Table 1 for preset 'paper'); unset keys keep the preset's value")
 
 _axis = Table({k: Num(0.0, d, u) for k, d, u in (
@@ -389,7 +390,13 @@ def _params_from(path: str, v: Any) -> VehicleParams | None:
     if isinstance(v, str):
         return preset(v)
     base = preset(v["preset"])
-    changes = {k: (tuple(x) if k == "inertia" else x) for k, x in v.items() if k != "preset" and x is not None}
+    tau = v.get("motor_time_constant")
+    if tau is not None:
+        if base.rotors is None:
+            raise ConfigError(f"{path}.motor_time_constant", tau, f"a preset with rotors, not {v['preset']!r}")
+        base = base.replace(rotors=base.rotors.replace(motor_time_constant=tau))
+    changes = {k: (tuple(x) if k == "inertia" else x) for k, x in v.items()
+               if k not in ("preset", "motor_time_constant") and x is not None}
     return _wrap(path, lambda: base.replace(**changes))
 
 
