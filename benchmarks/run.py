@@ -37,6 +37,7 @@ TARGETS = {
     "figures_extra_s": 3.0,
     "registered_law_time_ratio": 1.15,
     "flight_vehicle_steps_per_s": 300_000,
+    "robustness_350_runs_s": 120.0,
 }
 
 
@@ -195,6 +196,27 @@ def bench_flight(quick: bool) -> dict:
     return {"what": "crazyflie-circle (NSTSTSM on the full rigid body: quaternion, rotors with a 72 ms motor lag "
                     "and speed limits, rotor drag, sensor noise, control every 4 steps), 20 s, dt = 5e-4, RK4, full "
                     "recording, one core", **t, "vehicle_steps": vs, "vehicle_steps_per_s": vs / t["median_s"]}
+
+
+ROBUSTNESS_FACTORS = ("motor_time_constant", "noise", "control_period", "wind_speed", "turbulence", "disturbance",
+                      "mass_error")
+
+
+def bench_robustness(quick: bool) -> dict:
+    """The robustness study of crazyflie-circle over seven factors, five laws, ten levels (350 runs of 20 s),
+    as `formflight robustness` runs it (two threads), without its outputs."""
+    from formflight.scenarios.files import load
+    from formflight.study.robustness import run_robustness
+
+    sf = load("crazyflie-circle")
+    run_robustness(sf, factors=["noise"], laws=["nststsm", "pd", "geometric", "stsm", "fntsm"], levels=1)  # warm-up
+    t = time.perf_counter()
+    rows = run_robustness(sf, factors=ROBUSTNESS_FACTORS[:2] if quick else ROBUSTNESS_FACTORS)
+    wall = time.perf_counter() - t
+    return {"what": f"formflight.study.robustness on crazyflie-circle: {len(ROBUSTNESS_FACTORS)} factors, 5 laws, 10 "
+                    "levels, 20 s each at dt = 5e-4 (the flight loop, two threads)",
+            "runs": len(rows), "wall_s": wall, "succeeded": int(sum(r.success for r in rows)),
+            "vehicle_steps_per_s": len(rows) * 40_000 / wall}
 
 
 def bench_batch(quick: bool) -> dict:
@@ -566,6 +588,10 @@ def write(results: dict, out: Path) -> None:
         L.append(f"## 7. A law of your own\n\n{rl['what']}, alternated. The two runs agree to the last bit: "
                  f"{'yes' if rl['bit_identical'] else '**no**'}.\n\n| run | built-in STSM (s) | registered STSM (s) | "
                  f"ratio |\n|---|---|---|---|\n{rows}\n")
+    ro = results.get("robustness")
+    if ro:
+        L.append(f"## 9. The robustness study\n\n{ro['what']}: {ro['runs']} runs in {ro['wall_s']:.1f} s "
+                 f"({ro['vehicle_steps_per_s']:,.0f} vehicle-steps/s), {ro['succeeded']} of them within 0.1 m.\n")
     fl = results.get("flight")
     if fl:
         L.append(f"## 8. Flying for real\n\n{fl['what']}: {fl['median_s']:.3f} s [{fl['min_s']:.3f}-{fl['max_s']:.3f}], "
@@ -663,7 +689,7 @@ def main() -> None:
     steps = [("formation", lambda: bench_formation(a.quick)), ("batch", lambda: bench_batch(a.quick)),
              ("reference", lambda: bench_reference(a.quick)), ("rotorpy", lambda: bench_rotorpy(a.quick)),
              ("crazyflow", lambda: bench_crazyflow(a.quick)), ("registered_law", lambda: bench_registered_law(a.quick)),
-             ("flight", lambda: bench_flight(a.quick)),
+             ("flight", lambda: bench_flight(a.quick)), ("robustness", lambda: bench_robustness(a.quick)),
              ("cold_start", bench_cold_start), ("memory", bench_memory), ("profile", bench_profile)]
     for name, fn in steps:
         print(f"benchmark: {name} ...", file=sys.stderr, flush=True)
@@ -710,6 +736,10 @@ def main() -> None:
     tg.append({"what": "crazyflie-circle with everything on, vehicle-steps/s (one core)",
                "measured": f"{fl['vehicle_steps_per_s']:,.0f}", "target": f">= {TARGETS['flight_vehicle_steps_per_s']:,}",
                "met": fl["vehicle_steps_per_s"] >= TARGETS["flight_vehicle_steps_per_s"]})
+    ro = res["robustness"]
+    tg.append({"what": f"robustness study of crazyflie-circle, {ro['runs']} runs of 20 s",
+               "measured": f"{ro['wall_s']:.1f} s", "target": f"<= {TARGETS['robustness_350_runs_s']:.0f} s",
+               "met": ro["wall_s"] <= TARGETS["robustness_350_runs_s"]})
     res["targets"] = tg
     write(res, Path(a.out))
     print((Path(a.out) / "RESULTS.md").read_text())

@@ -33,13 +33,15 @@ LAWS = ("nststsm", "stsm", "fntsm", "pd", "geometric")
 
 @dataclass(frozen=True)
 class Factor:
-    """One factor: its levels and the overrides (scenario keys relative to the vehicle) of a level."""
+    """One factor: its levels, the overrides (scenario keys relative to the vehicle) of a level, and the
+    level survival is counted from (``nominal``; None: the first level, for a factor that only grows)."""
 
     name: str
     unit: str
     levels: tuple[float, ...]
     overrides: Callable[[float, dict[str, Any]], dict[str, Any]]
     doc: str
+    nominal: float | None = None
 
 
 def _noise(k: float, v: dict[str, Any]) -> dict[str, Any]:
@@ -88,9 +90,11 @@ FACTORS: dict[str, Factor] = {f.name: f for f in (
     Factor("disturbance", "m/s^2", (0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0), _disturbance,
            "a constant additive acceleration on x, y and z"),
     Factor("mass_error", "fraction", (-0.4, -0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
-           lambda e, v: {"model_error": {"mass": e, "inertia": 0.0}}, "the controller's mass off by this fraction"),
+           lambda e, v: {"model_error": {"mass": e, "inertia": 0.0}}, "the controller's mass off by this fraction",
+           nominal=0.0),
     Factor("inertia_error", "fraction", (-0.5, -0.3, -0.1, 0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0),
-           lambda e, v: {"model_error": {"mass": 0.0, "inertia": e}}, "the controller's inertia off by this fraction"),
+           lambda e, v: {"model_error": {"mass": 0.0, "inertia": e}}, "the controller's inertia off by this fraction",
+           nominal=0.0),
     Factor("rotor_loss", "fraction", (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5),
            lambda f, v: _loss(f, v), "rotor 1 loses this fraction of its thrust from half the run on"),
 )}
@@ -193,19 +197,27 @@ def run_robustness(sf: files.ScenarioFile, factors: Sequence[str] | None = None,
     return rows
 
 
-def survival(rows: Sequence[Row]) -> dict[str, dict[str, float | None]]:
-    """Per law and factor, the largest level (in the grid's order, from its first) up to which every
-    run succeeds: None where the first level fails already."""
-    out: dict[str, dict[str, float | None]] = {}
+def survival(rows: Sequence[Row]) -> dict[str, dict[str, Any]]:
+    """Per law and factor, the levels every run succeeds over, counted from the factor's nominal level
+    (:attr:`Factor.nominal`, else its first): the largest such level, or for a factor with a nominal
+    level inside its grid the range ``[lowest, highest]``; None where the nominal level fails already."""
+    out: dict[str, dict[str, Any]] = {}
     for law in dict.fromkeys(r.law for r in rows):
         out[law] = {}
         for factor in dict.fromkeys(r.factor for r in rows):
-            best = None
-            for r in (r for r in rows if r.law == law and r.factor == factor):
-                if not r.success:
-                    break
-                best = r.level
-            out[law][factor] = best
+            mine = sorted((r for r in rows if r.law == law and r.factor == factor), key=lambda r: r.level)
+            nominal = FACTORS[factor].nominal if factor in FACTORS else None
+            start = 0 if nominal is None else min(range(len(mine)), key=lambda k: abs(mine[k].level - nominal))
+            if not mine[start].success:
+                out[law][factor] = None
+                continue
+            hi = start
+            while hi + 1 < len(mine) and mine[hi + 1].success:
+                hi += 1
+            lo = start
+            while lo > 0 and mine[lo - 1].success:
+                lo -= 1
+            out[law][factor] = mine[hi].level if nominal is None else [mine[lo].level, mine[hi].level]
     return out
 
 
@@ -263,8 +275,12 @@ def write_robustness(rows: Sequence[Row], sf: files.ScenarioFile, out, *, figure
                                                       indent=2) + "\n")
         laws = list(surv)
         head = ["law"] + [f"{f} ({FACTORS[f].unit})" for f in factors]
-        body = [[law] + ["fails at once" if surv[law][f] is None else f"{surv[law][f]:g}" for f in factors]
-                for law in laws]
+        def cell(v):
+            if v is None:
+                return "fails at its nominal level"
+            return f"{v[0]:g} to {v[1]:g}" if isinstance(v, list) else f"up to {v:g}"
+
+        body = [[law] + [cell(surv[law][f]) for f in factors] for law in laws]
         (tmp / "survival.md").write_text(T.markdown(head, body))
         if figures:
             for f in factors:
