@@ -588,14 +588,14 @@ def write(results: dict, out: Path) -> None:
         L.append(f"## 7. A law of your own\n\n{rl['what']}, alternated. The two runs agree to the last bit: "
                  f"{'yes' if rl['bit_identical'] else '**no**'}.\n\n| run | built-in STSM (s) | registered STSM (s) | "
                  f"ratio |\n|---|---|---|---|\n{rows}\n")
-    ro = results.get("robustness")
-    if ro:
-        L.append(f"## 9. The robustness study\n\n{ro['what']}: {ro['runs']} runs in {ro['wall_s']:.1f} s "
-                 f"({ro['vehicle_steps_per_s']:,.0f} vehicle-steps/s), {ro['succeeded']} of them within 0.1 m.\n")
     fl = results.get("flight")
     if fl:
         L.append(f"## 8. Flying for real\n\n{fl['what']}: {fl['median_s']:.3f} s [{fl['min_s']:.3f}-{fl['max_s']:.3f}], "
                  f"{fl['vehicle_steps_per_s']:,.0f} vehicle-steps/s.\n")
+    ro = results.get("robustness")
+    if ro:
+        L.append(f"## 9. The robustness study\n\n{ro['what']}: {ro['runs']} runs in {ro['wall_s']:.1f} s "
+                 f"({ro['vehicle_steps_per_s']:,.0f} vehicle-steps/s), {ro['succeeded']} of them within 0.1 m.\n")
     p = results["profile"]
     L.append("## Profile of one vehicle-step\n")
     L.append(f"- NSTSTSM circle, RK4, dt = 1e-3 (minimum of 7 interleaved runs of each variant): "

@@ -56,3 +56,18 @@ def test_the_study_refuses_an_unknown_factor_and_a_formation():
     with pytest.raises(ff.ConfigError, match="one vehicle"):
         run_robustness(load("paper-formation"))
     assert all(len(f.levels) == 10 and not math.isnan(sum(f.levels)) for f in FACTORS.values())
+
+
+def test_the_command_writes_its_folder_and_refuses_a_bad_factor_with_status_2(tmp_path):
+    from click.testing import CliRunner
+
+    from formflight.cli import main
+
+    out = tmp_path / "rob"
+    res = CliRunner().invoke(main, ["robustness", "crazyflie-circle", "--out", str(out), "--factor", "wind_speed",
+                                    "--law", "nststsm", "--levels", "2", "--no-figures", "--set", "sim.t_final=1.0"])
+    assert res.exit_code == 0, res.output
+    assert (out / "survival.md").is_file() and (out / "tables" / "wind_speed.md").is_file()
+    assert (out / "rows.parquet").is_file() or (out / "rows.csv").is_file()
+    bad = CliRunner().invoke(main, ["robustness", "crazyflie-circle", "--out", str(tmp_path / "b"), "--factor", "wind"])
+    assert bad.exit_code == 2 and "robustness.factor" in bad.output and not (tmp_path / "b").exists()

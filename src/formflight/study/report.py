@@ -200,8 +200,16 @@ def reproduce(out: Path, sensitivity: bool = True, log: Callable[[str], None] = 
                                   "ok" if all(r.ok for r in list(s1.results.values()) + list(s2.results.values()))
                                   else "diverged"])
         # ------------------------------------------------------------ report
+        # ------------------------------------------------------------ robustness (beyond the paper)
+        log("robustness study of crazyflie-circle ...")
+        from .robustness import run_robustness, write_robustness
+
+        cf = load("crazyflie-circle")
+        rob_rows = run_robustness(cf)
+        write_robustness(rob_rows, cf, tmp / "robustness")
         text = _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sens_rows, e2_doc,
                        time.perf_counter() - t_start, (win1, win2), tsm_rows, limited)
+        text += _robustness_section(rob_rows)
         (tmp / "REPORT.md").write_text(text)
     return claims, diverged
 
@@ -444,6 +452,29 @@ def _readings_of_verdicts(claims: list[dict], band_rows: list[list[Any]], e1_stu
                      f"({', '.join(mixed)}) change verdict between the rules ({', '.join(notes)}), so each is shown "
                      "under every rule.")
     return [ln + "\n" for ln in lines]
+
+
+def _robustness_section(rows) -> str:
+    """The report's robustness section: the survival table of crazyflie-circle and where to look."""
+    from .robustness import FACTORS, survival
+
+    surv = survival(rows)
+    factors = list(dict.fromkeys(r.factor for r in rows))
+
+    def cell(v):
+        if v is None:
+            return "fails at its nominal level"
+        return f"{v[0]:g} to {v[1]:g}" if isinstance(v, list) else f"up to {v:g}"
+
+    head = ["law"] + [f"{f} ({FACTORS[f].unit})" for f in factors]
+    body = [[law] + [cell(surv[law][f]) for f in factors] for law in surv]
+    ok = sum(r.success for r in rows)
+    return ("\n## Beyond the paper: how each law holds up on a small quadrotor\n\n"
+            "`formflight robustness crazyflie-circle` (docs/flying.md): the paper's circle flown by a Crazyflie on "
+            "the full rigid body (rotors, 72 ms motor lag, noise, 500 Hz, 1 m/s of wind with turbulence), one "
+            f"factor at a time over ten levels, every law: {len(rows)} runs, {ok} of them with a steady maximum "
+            "error within 0.1 m. The levels each law survives, counted from the factor's nominal level (the rows, "
+            "a table per factor and the figures are in `robustness/`):\n\n" + T.markdown(head, body))
 
 
 def _peak_roll(runs: list[dict]) -> float | None:
