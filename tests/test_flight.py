@@ -153,6 +153,7 @@ def test_the_observer_fed_the_actuator_model_recovers_a_constant_disturbance_wit
     declared (actuator_model = 'rotors') the estimate over 3-4 s averages 0.5 to 0.01 (measured 0.4999)
     and the vehicle holds within 2 cm; without it, the estimate runs away (measured mean 7.0)."""
     over = {"vehicle.cf.reference": {"kind": "hover", "z": 1.0}, "vehicle.cf.sensors": {}, "sim.t_final": 4.0,
+            "vehicle.cf.wind": {"mean": [0.0, 0.0, 0.0]},  # calm: the estimate is the disturbance alone
             "vehicle.cf.disturbance": {"x": {"kind": "constant", "value": 0.5, "t_start": 1.0}}}
     res = ff.simulate(load("crazyflie-step", over).scenario)
     late = res.time >= 3.0
@@ -181,7 +182,7 @@ def test_a_delay_holds_the_measurement_back_whole_control_periods():
     with pytest.raises(ff.ConfigError, match="whole number of control periods"):
         ff.simulate(sc.replace(vehicles=(v.replace(sensors=Sensors(delay=0.003)),)))
     with pytest.raises(ff.ConfigError, match="sensors"):
-        v.replace(plant="paper", sensors=Sensors(position_noise=1e-3))
+        v.replace(plant="paper", wind=None, sensors=Sensors(position_noise=1e-3))
 
 
 def test_a_flight_that_diverges_says_when_and_which_state_of_the_rigid_body():
