@@ -117,8 +117,11 @@ def test_a_stuck_rotor_holds_its_speed():
 
 def test_faults_and_wind_are_refused_where_they_cannot_act():
     v = ff.VehicleSpec(name="uav", reference=ff.hover())
+    v.replace(faults=(RotorFault(1, 1.0, fraction=0.2),))  # one loss: the paper's plant takes it
     with pytest.raises(ff.ConfigError, match="faults"):
-        v.replace(faults=(RotorFault(1, 1.0, fraction=0.2),))
+        v.replace(faults=(RotorFault(1, 1.0, kind="stuck", speed=100.0),))
+    with pytest.raises(ff.ConfigError, match="faults"):
+        v.replace(faults=(RotorFault(1, 1.0, fraction=0.2), RotorFault(2, 1.0, fraction=0.2)))
     with pytest.raises(ff.ConfigError, match="wind"):
         v.replace(wind=Wind(mean=(1.0, 0.0, 0.0)))
     with pytest.raises(ff.ConfigError, match="fault.fraction"):
