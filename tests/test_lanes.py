@@ -227,7 +227,6 @@ def test_lane_derivative_and_update_equal_the_scalar_functions():
     held[:, 0, 0] = 19.6
     dc = rng.normal(0, 0.5, (W, 1, 6))
     rc = rng.normal(0, 1, (W, 1, 12))
-    rc = np.concatenate([rc, np.ones((W, 1, L.NREF - 12))], axis=2)  # REF_EFF: every rotor healthy
     rc[4, 0, 5] = 0.0
 
     @njit(error_model="numpy", fastmath={"contract"})  # the kernel's options

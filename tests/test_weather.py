@@ -117,11 +117,8 @@ def test_a_stuck_rotor_holds_its_speed():
 
 def test_faults_and_wind_are_refused_where_they_cannot_act():
     v = ff.VehicleSpec(name="uav", reference=ff.hover())
-    v.replace(faults=(RotorFault(1, 1.0, fraction=0.2),))  # one loss: the paper's plant takes it
-    with pytest.raises(ff.ConfigError, match="faults"):
-        v.replace(faults=(RotorFault(1, 1.0, kind="stuck", speed=100.0),))
-    with pytest.raises(ff.ConfigError, match="faults"):
-        v.replace(faults=(RotorFault(1, 1.0, fraction=0.2), RotorFault(2, 1.0, fraction=0.2)))
+    with pytest.raises(ff.ConfigError, match="faults"):  # the paper's plant has no rotors
+        v.replace(faults=(RotorFault(1, 1.0, fraction=0.2),))
     with pytest.raises(ff.ConfigError, match="wind"):
         v.replace(wind=Wind(mean=(1.0, 0.0, 0.0)))
     with pytest.raises(ff.ConfigError, match="fault.fraction"):
@@ -136,29 +133,3 @@ def test_the_wind_is_seeded():
     a, b = ff.simulate(sc), ff.simulate(sc)
     np.testing.assert_array_equal(a.state, b.state)
     assert not np.array_equal(a.state, ff.simulate(sc.replace(seed=3)).state)
-
-
-def test_a_loss_on_the_papers_plant_takes_its_share_of_one_plus_rotor():
-    """The paper's inputs at hover (19.6 N), 20 % off rotor 1 (+x arm of the plus layout): thrust 0.98 N
-    less, pitch input u3 = f3 - f1 = +0.98 N, yaw torque kappa (-0.98) (exact to 1e-12)."""
-    from formflight.sim import kernel
-
-    out = np.empty(4)
-    kernel.faulty_inputs(np.array([19.6, 0.0, 0.0, 0.0]), 0.8, 0, 0.016, out)
-    np.testing.assert_allclose(out, [19.6 - 0.98, 0.0, 0.98, -0.016 * 0.98], atol=1e-12)
-
-
-def test_the_formation_with_a_faulty_follower_is_experiment_2_until_the_fault():
-    """paper-formation-rotor-loss: every vehicle's recording equals paper-formation's to the last bit up to
-    25 s (the fault only acts from its time), and follower1's differs after it; the others' never (the
-    followers read their leader only)."""
-    sh = {"sim.t_final": 26.0}
-    a = ff.simulate(load("paper-formation", sh).scenario)
-    b = ff.simulate(load("paper-formation-rotor-loss", sh).scenario)
-    before = a.time < 25.0
-    np.testing.assert_array_equal(a.state[before], b.state[before])
-    f1 = a.vehicles.index("follower1")
-    assert not np.array_equal(a.state[~before, f1], b.state[~before, f1])
-    for v in ("leader", "follower2"):
-        i = a.vehicles.index(v)
-        np.testing.assert_array_equal(a.state[:, i], b.state[:, i])

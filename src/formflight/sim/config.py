@@ -247,9 +247,7 @@ class VehicleSpec:
     wind : Wind or None
         The wind (:mod:`formflight.model.wind`; the rigid-body plant only).
     faults : tuple of RotorFault
-        Rotor faults (:mod:`formflight.model.faults`): on the rigid-body plant with rotors, any; on the
-        paper's plant, one loss, on the plus layout of its inputs (:mod:`formflight.model.rotors`, the
-        propellers' ``limits.drag_to_thrust``).
+        Rotor faults (:mod:`formflight.model.faults`; the rigid-body plant with rotors only).
     """
 
     name: str
@@ -300,13 +298,9 @@ class VehicleSpec:
         if self.plant is Plant.PAPER and (self.wind is not None and not self.wind.calm):
             raise ConfigError(f"vehicle.{self.name}.wind", self.wind, "no wind on the paper's plant (its "
                               "disturbances are additive signals); plant = 'rigid-body' for wind")
-        if self.faults and self.plant is Plant.RIGID_BODY and self.params.rotors is None:
-            raise ConfigError(f"vehicle.{self.name}.faults", [f.kind for f in self.faults], "a preset with rotors "
-                              "for faults on the rigid-body plant")
-        if self.plant is Plant.PAPER and (len(self.faults) > 1 or any(f.kind != "loss" for f in self.faults)):
-            raise ConfigError(f"vehicle.{self.name}.faults", [f.kind for f in self.faults], "at most one loss on the "
-                              "paper's plant (its rotors are the plus layout of its inputs, without speeds: a stuck "
-                              "rotor needs plant = 'rigid-body')")
+        if self.faults and (self.plant is Plant.PAPER or self.params.rotors is None):
+            raise ConfigError(f"vehicle.{self.name}.faults", [f.kind for f in self.faults], "none but on the "
+                              "rigid-body plant with rotors (plant = 'rigid-body', a preset with rotors)")
         if self.plant is Plant.PAPER and not self.sensors.ideal:
             raise ConfigError(f"vehicle.{self.name}.sensors", self.sensors, "no noise or delay on the paper's "
                               "plant (its controller is integrated with it); plant = 'rigid-body' for sensors")

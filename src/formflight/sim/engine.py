@@ -182,8 +182,6 @@ def lanes_unfit(packed: Packed) -> str:
         return f"the {kind} law (the lanes hold NSTSTSM)"
     if ci[0, L.I_FILT] != L.F_LINEAR:
         return "the Levant command filter (the lanes hold the linear one)"
-    if np.any(np.isfinite(g[:, :, L.G_FT])):
-        return "a rotor fault (the lanes hold healthy rotors)"
     if np.any(packed.ref[..., L.R_SZ] != 0.0):
         return "a reference with a step (the lanes hold smooth references)"
     if np.any(g[:, :, L.G_AW] > 0.0):

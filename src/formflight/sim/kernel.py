@@ -37,7 +37,7 @@ from ..model.dynamics import (
 )
 from ..model.formation import formation_drift_terms, relative_position, to_body_frame, to_inertial_frame
 from ..model.observers import observer_rates
-from ..model.rotors import inputs_from_thrusts, prioritized_inputs, rotor_thrusts
+from ..model.rotors import prioritized_inputs
 from ..model.trajectories import axis_eval
 from . import layout as L
 from .bundles import Inputs, Recording, RunState, Scratch
@@ -70,7 +70,6 @@ def fill_time_cache(t, hidx, inputs, dc, rc, role):
                 rc[i, k] = p + dz
                 rc[i, k + stride] = v
                 rc[i, k + 2 * stride] = acc
-        rc[i, L.REF_EFF] = inputs.gains[i, L.G_FE] if t >= inputs.gains[i, L.G_FT] else 1.0
 
 
 @jit
@@ -106,7 +105,6 @@ def reference_at(i, x, settings, held, rc, r):
     r[L.REF_PSI] = psr
     r[L.REF_PSI_RATE] = w
     r[L.REF_PSI_ACC] = dw
-    r[L.REF_EFF] = rc[i, L.REF_EFF]
 
 
 @jit
@@ -372,18 +370,11 @@ def vehicle_derivative(law, i, X, inputs, dc, rc, held, dX, wk):
     f = wk[L.WK_F:L.WK_F + 6]
     # thrust direction at the measured attitude: shared by the plant (3) and the observer's applied input
     rx, ry, rz = thrust_direction(x[L.PHI], x[L.THETA], x[L.PSI])
-    # plant (1)-(2) with the true parameters; a faulty rotor (plus layout) gives only its share of its thrust,
-    # which the observer (fed ua, the actuator model's output) does not know
+    # plant (1)-(2) with the true parameters
     bu = wk[L.WK_B:L.WK_B + 6]
     pp = inputs.true_params[i]
     drift(x, pp, f)
-    eff = rc[i, L.REF_EFF]
-    if eff < 1.0:
-        uf = wk[L.WK_UF:L.WK_UF + 4]
-        faulty_inputs(ua, eff, int(gi[L.G_FR]), gi[L.G_KAPPA], uf)
-        input_acceleration(rx, ry, rz, uf, pp, bu)
-    else:
-        input_acceleration(rx, ry, rz, ua, pp, bu)
+    input_acceleration(rx, ry, rz, ua, pp, bu)
     for j in range(6):
         dx[L.X1 + j] = x[L.X2 + j]
         dx[L.X2 + j] = plant_acceleration(f[j], bu[j], dc[i, j])
@@ -423,22 +414,6 @@ def vehicle_derivative(law, i, X, inputs, dc, rc, held, dX, wk):
     if ci[i, L.I_LEADER] >= 0:
         follower_rates(i, X, ci, inputs.gains, held, dx, wk)
     # a leader's formation states (POSE onwards) are not integrated (see ``active`` in run_one)
-
-
-@jit
-def faulty_inputs(ua, eff, rotor, kappa, out):
-    """The inputs ``[u1, u2, u3, u4]`` of ``ua`` with rotor ``rotor`` (0-3, the plus layout of
-    :mod:`formflight.model.rotors`) giving the fraction ``eff`` of its thrust, into ``out``."""
-    f0, f1, f2, f3 = rotor_thrusts(ua[0], ua[1], ua[2], ua[3], kappa)
-    if rotor == 0:
-        f0 *= eff
-    elif rotor == 1:
-        f1 *= eff
-    elif rotor == 2:
-        f2 *= eff
-    else:
-        f3 *= eff
-    out[0], out[1], out[2], out[3] = inputs_from_thrusts(f0, f1, f2, f3, kappa)
 
 
 @jit

@@ -94,10 +94,7 @@ G_Q = 84  # NSTSTSM q1
 G_FMAX = 85  # thrust of each of four rotors, N (inf: no rotors; formflight.model.rotors)
 G_KAPPA = 86  # the propellers' drag-torque to thrust ratio, m
 G_AW = 87  # 1.0: the super-twisting integrators stop where the input they drive is saturated
-G_FT = 88  # a rotor loss on the paper's plant: its start (s; inf: none) ...
-G_FR = 89  # ... the rotor (0-3, the plus layout of formflight.model.rotors) ...
-G_FE = 90  # ... and its effectiveness from then on
-G_LAW = 91  # a registered law's gains: MAX_GAINS per channel, channel j from G_LAW + MAX_GAINS j
+G_LAW = 88  # a registered law's gains: MAX_GAINS per channel, channel j from G_LAW + MAX_GAINS j
 NG = G_LAW + 6 * MAX_GAINS
 
 # one vehicle's reference (the time cache's ``ref`` and the update's ``r``): a trajectory's
@@ -108,8 +105,7 @@ REF_ACC = 6  # 3
 REF_PSI = 9
 REF_PSI_RATE = 10
 REF_PSI_ACC = 11
-REF_EFF = 12  # the effectiveness of a faulty rotor at that time (1: none; the paper's plant)
-NREF = 13
+NREF = 12
 # the attitude reference of an update: angles (phi, theta, psi), their rates, their accelerations
 AR_ANG = 0  # 3
 AR_RATE = 3  # 3
@@ -178,17 +174,16 @@ NT = 6
 # scratch of one kernel call (see formflight.sim.engine: the arrays come from the caller): the
 # work vector of one vehicle's update or derivative
 WK_REF = 0  # NREF: the vehicle's reference
-WK_F = 13  # 6: the drift f of (5)
-WK_B = 19  # 6: the input gains b, or b u
-WK_FORM = 25  # NFE: a follower's formation errors
+WK_F = 12  # 6: the drift f of (5)
+WK_B = 18  # 6: the input gains b, or b u
+WK_FORM = 24  # NFE: a follower's formation errors
 FE_LAM = 0  # 3 of them: lam_x, lam_y, e_psi (7)
 FE_EM = 3  # 3: the formation errors e_m (10)
 NFE = 6
-WK_FM = 31  # 3: F_m of (11)
-WK_AR = 34  # NAR: the attitude reference
-WK_UA = 43  # 4: the inputs the rotors deliver
-WK_UF = 47  # 4: the same, less what a faulty rotor does not give (what the plant gets)
-NWK = 51
+WK_FM = 30  # 3: F_m of (11)
+WK_AR = 33  # NAR: the attitude reference
+WK_UA = 42  # 4: the inputs the rotors deliver
+NWK = 48
 STAGE_RECORDS = 128  # records staged per block before they are written to the column-major recordings
 
 # the batched kernel (formflight.sim.lanes)

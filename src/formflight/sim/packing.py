@@ -138,7 +138,6 @@ def write_filters_and_limits(command_filter: CommandFilter, limits: Limits, actu
     row[L.G_U23MAX], row[L.G_U4MAX] = limits.roll_pitch_input_max, limits.yaw_torque_max
     row[L.G_FMAX], row[L.G_KAPPA] = limits.rotor_thrust_max, limits.drag_to_thrust
     row[L.G_TAU] = actuator_lag
-    row[L.G_FT], row[L.G_FR], row[L.G_FE] = np.inf, 0.0, 1.0  # no rotor loss (pack sets a paper-plant vehicle's)
 
 
 def reference_rows(reference: Reference) -> np.ndarray:
@@ -247,9 +246,6 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
             row = g[b, i]
             write_law_gains(v.controller, row)
             write_filters_and_limits(s.sim.command_filter, v.limits, v.actuator_lag, row)
-            if v.faults and v.plant == "paper":  # a rotor loss on the paper's plant (the plus layout)
-                f = v.faults[0]
-                row[L.G_FT], row[L.G_FR], row[L.G_FE] = f.at, f.rotor - 1, 1.0 - f.fraction
             initial_state(v, x0[b, i])
             if v.follower is not None:
                 fs = v.follower
