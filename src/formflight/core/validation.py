@@ -58,3 +58,11 @@ def odd_int(field: str, value: object) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) <= 0 or int(value) % 2 == 0:
         raise ConfigError(field, value, "a positive odd integer")
     return int(value)
+
+
+def vector3(field: str, value: Sequence[float], allowed: str = "three numbers") -> tuple[float, float, float]:
+    """Three finite numbers (no scalar broadcast, unlike :func:`vector`); ``allowed`` is the error's text."""
+    if isinstance(value, (str, bytes)) or np.ndim(value) != 1 or len(value) != 3:
+        raise ConfigError(field, value, allowed)
+    return tuple(finite(f"{field}[{i}]", x) for i, x in enumerate(value))  # type: ignore[return-value]
+

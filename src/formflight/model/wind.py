@@ -39,17 +39,12 @@ import numpy as np
 
 from ..core.errors import ConfigError
 from ..core.jit import jit
-from ..core.validation import finite, nonnegative, positive
+from ..core.validation import finite, nonnegative, positive, vector3
 
 FT = 0.3048  # m per ft
 MIN_ALTITUDE_FT = 10.0  # the low-altitude model's floor
 MIN_ADVECTION = 0.5  # m/s: the slowest speed at which the turbulence field is taken to pass the vehicle
-
-
-def _vec3(name: str, v) -> tuple[float, float, float]:
-    if isinstance(v, (str, bytes)) or np.ndim(v) != 1 or len(v) != 3:
-        raise ConfigError(name, v, "three numbers (m/s, inertial x, y, z)")
-    return tuple(finite(f"{name}[{i}]", x) for i, x in enumerate(v))  # type: ignore[return-value]
+WIND_VECTOR = "three numbers (m/s, inertial x, y, z)"
 
 
 @dataclass(frozen=True)
@@ -66,7 +61,7 @@ class Gust:
         finite("wind.gust.start", self.start)
         positive("wind.gust.rise", self.rise)
         nonnegative("wind.gust.hold", self.hold)
-        object.__setattr__(self, "amplitude", _vec3("wind.gust.amplitude", self.amplitude))
+        object.__setattr__(self, "amplitude", vector3("wind.gust.amplitude", self.amplitude, WIND_VECTOR))
 
     def shape(self, t: np.ndarray) -> np.ndarray:
         """The gust's fraction of its amplitude at times ``t`` (0 to 1)."""
@@ -100,7 +95,7 @@ class Wind:
     gust: Gust | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "mean", _vec3("wind.mean", self.mean))
+        object.__setattr__(self, "mean", vector3("wind.mean", self.mean, WIND_VECTOR))
         if not isinstance(self.turbulence, bool):
             raise ConfigError("wind.turbulence", self.turbulence, "true or false")
         if self.speed_at_6m is not None:

@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,7 +17,7 @@ from ..control.formation import FollowerSpec
 from ..control.gains import ControllerConfig
 from ..control.registry import RegisteredLaw
 from ..core.errors import ConfigError, closest
-from ..core.validation import finite, nonnegative, positive
+from ..core.validation import finite, nonnegative, positive, vector3
 from ..model.disturbances import NONE, Disturbance, per_channel
 from ..model.faults import RotorFault
 from ..model.params import PAPER, Limits, VehicleParams
@@ -208,12 +207,6 @@ class Sensors:
         return int(round(n))
 
 
-def _vec3(name: str, v: Sequence[float]) -> tuple[float, float, float]:
-    if isinstance(v, (str, bytes)) or np.ndim(v) != 1 or len(v) != 3:
-        raise ConfigError(name, v, "three numbers")
-    return tuple(finite(f"{name}[{i}]", x) for i, x in enumerate(v))  # type: ignore[return-value]
-
-
 @dataclass(frozen=True)
 class VehicleSpec:
     """One vehicle of a simulation.
@@ -274,7 +267,7 @@ class VehicleSpec:
         if not isinstance(self.params, VehicleParams):
             raise ConfigError(f"vehicle.{self.name}.params", self.params, "a VehicleParams")
         for n in ("position", "attitude", "velocity", "rates"):
-            object.__setattr__(self, n, _vec3(f"vehicle.{self.name}.{n}", getattr(self, n)))
+            object.__setattr__(self, n, vector3(f"vehicle.{self.name}.{n}", getattr(self, n)))
         object.__setattr__(self, "disturbance", per_channel(self.disturbance))
         lag = nonnegative(f"vehicle.{self.name}.actuator_lag", self.actuator_lag)
         if lag > MAX_ACTUATOR_LAG:
