@@ -456,25 +456,15 @@ def _readings_of_verdicts(claims: list[dict], band_rows: list[list[Any]], e1_stu
 
 def _robustness_section(rows) -> str:
     """The report's robustness section: the survival table of crazyflie-circle and where to look."""
-    from .robustness import FACTORS, survival
+    from .robustness import survival_table
 
-    surv = survival(rows)
-    factors = list(dict.fromkeys(r.factor for r in rows))
-
-    def cell(v):
-        if v is None:
-            return "fails at its nominal level"
-        return f"{v[0]:g} to {v[1]:g}" if isinstance(v, list) else f"up to {v:g}"
-
-    head = ["law"] + [f"{f} ({FACTORS[f].unit})" for f in factors]
-    body = [[law] + [cell(surv[law][f]) for f in factors] for law in surv]
     ok = sum(r.success for r in rows)
     return ("\n## Beyond the paper: how each law holds up on a small quadrotor\n\n"
             "`formflight robustness crazyflie-circle` (docs/flying.md): the paper's circle flown by a Crazyflie on "
             "the full rigid body (rotors, 72 ms motor lag, noise, 500 Hz, 1 m/s of wind with turbulence), one "
             f"factor at a time over ten levels, every law: {len(rows)} runs, {ok} of them with a steady maximum "
             "error within 0.1 m. The levels each law survives, counted from the factor's nominal level (the rows, "
-            "a table per factor and the figures are in `robustness/`):\n\n" + T.markdown(head, body))
+            "a table per factor and the figures are in `robustness/`):\n\n" + T.markdown(*survival_table(rows)))
 
 
 def _peak_roll(runs: list[dict]) -> float | None:

@@ -221,6 +221,21 @@ def survival(rows: Sequence[Row]) -> dict[str, dict[str, Any]]:
     return out
 
 
+def survival_table(rows: Sequence[Row]) -> tuple[list[str], list[list[str]]]:
+    """:func:`survival` as a table: a law per row, a factor per column ("up to x", "lo to hi", or
+    "fails at its nominal level")."""
+    surv = survival(rows)
+    factors = list(dict.fromkeys(r.factor for r in rows))
+
+    def cell(v):
+        if v is None:
+            return "fails at its nominal level"
+        return f"{v[0]:g} to {v[1]:g}" if isinstance(v, list) else f"up to {v:g}"
+
+    head = ["law"] + [f"{f} ({FACTORS[f].unit})" for f in factors]
+    return head, [[law] + [cell(surv[law][f]) for f in factors] for law in surv]
+
+
 def table(rows: Sequence[Row], factor: str, field: str = "steady_rms", scale: float = 1e3) -> list[list[str]]:
     """Rows of a table of one factor: a law per row, a level per column, ``field`` (x scale) or 'fails'."""
     levels = list(dict.fromkeys(r.level for r in rows if r.factor == factor))
@@ -273,15 +288,7 @@ def write_robustness(rows: Sequence[Row], sf: files.ScenarioFile, out, *, figure
         T.write(tabs, tmp / "tables", written)
         (tmp / "survival.json").write_text(json.dumps({"scenario": sf.name, "bound_m": bound, "survival": surv},
                                                       indent=2) + "\n")
-        laws = list(surv)
-        head = ["law"] + [f"{f} ({FACTORS[f].unit})" for f in factors]
-        def cell(v):
-            if v is None:
-                return "fails at its nominal level"
-            return f"{v[0]:g} to {v[1]:g}" if isinstance(v, list) else f"up to {v:g}"
-
-        body = [[law] + [cell(surv[law][f]) for f in factors] for law in laws]
-        (tmp / "survival.md").write_text(T.markdown(head, body))
+        (tmp / "survival.md").write_text(T.markdown(*survival_table(rows)))
         if figures:
             for f in factors:
                 F.robustness_curves(rows, f, FACTORS[f].unit, f"{sf.name}: {FACTORS[f].doc}", tmp / "figures", f,
