@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from ..core.jit import jit
+from ..core.jit import jit, jit_inline
 from . import rows as L
 from .rotors import mixer_matrix
 
@@ -142,6 +142,22 @@ def initial_rigid_state(x12, b, out):
         out[L.F_ROTOR + i] = hover
 
 
+@jit_inline
+def rotor_wrench(s, eff, b):
+    """The wrench ``(T, tau_x, tau_y, tau_z)`` the rotors of state ``s`` give: ``M f`` with
+    ``f_i = eta_i k_f w_i^2`` (``eff`` the effectiveness ``eta``, ``b`` the row of :func:`rigid_body_row`)."""
+    kf = b[L.B_KF]
+    f0 = eff[0] * kf * s[L.F_ROTOR] ** 2
+    f1 = eff[1] * kf * s[L.F_ROTOR + 1] ** 2
+    f2 = eff[2] * kf * s[L.F_ROTOR + 2] ** 2
+    f3 = eff[3] * kf * s[L.F_ROTOR + 3] ** 2
+    m = L.B_MIX
+    return (f0 + f1 + f2 + f3,
+            b[m + 4] * f0 + b[m + 5] * f1 + b[m + 6] * f2 + b[m + 7] * f3,
+            b[m + 8] * f0 + b[m + 9] * f1 + b[m + 10] * f2 + b[m + 11] * f3,
+            b[m + 12] * f0 + b[m + 13] * f1 + b[m + 14] * f2 + b[m + 15] * f3)
+
+
 @jit
 def rigid_body_rates(s, command, d, wind, eff, b, out):
     """The rates of the rigid-body state ``s`` (module docstring) into ``out``.
@@ -159,16 +175,7 @@ def rigid_body_rates(s, command, d, wind, eff, b, out):
     fby = 0.0
     spin = 0.0
     if b[L.B_ROTORS] > 0.0:
-        kf = b[L.B_KF]
-        f0 = eff[0] * kf * s[L.F_ROTOR] ** 2
-        f1 = eff[1] * kf * s[L.F_ROTOR + 1] ** 2
-        f2 = eff[2] * kf * s[L.F_ROTOR + 2] ** 2
-        f3 = eff[3] * kf * s[L.F_ROTOR + 3] ** 2
-        thrust = f0 + f1 + f2 + f3
-        m = L.B_MIX
-        tx = b[m + 4] * f0 + b[m + 5] * f1 + b[m + 6] * f2 + b[m + 7] * f3
-        ty = b[m + 8] * f0 + b[m + 9] * f1 + b[m + 10] * f2 + b[m + 11] * f3
-        tz = b[m + 12] * f0 + b[m + 13] * f1 + b[m + 14] * f2 + b[m + 15] * f3
+        thrust, tx, ty, tz = rotor_wrench(s, eff, b)
         wsum = 0.0
         tau_m = b[L.B_TAU]
         for i in range(4):

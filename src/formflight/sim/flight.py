@@ -36,6 +36,7 @@ from ..model.rigid_body import (
     measured_state,
     rigid_body_rates,
     rigid_body_row,
+    rotor_wrench,
 )
 from ..model.rotors import prioritized_rotor_thrusts
 from . import layout as L
@@ -182,16 +183,13 @@ def fly(law, flight, ctrl, inputs, sched):
                 flight.rec_state[0, j, r] = X[0, j]
             # the delivered wrench, as u1 ... u4
             if rotors:
-                kf = b[R.B_KF]
                 for i in range(4):
                     flight.eff[i] = flight.fault_eff[i] if t >= flight.fault_time[i] else 1.0
-                w0, w1, w2, w3 = (flight.eff[0] * kf * s[R.F_ROTOR] ** 2, flight.eff[1] * kf * s[R.F_ROTOR + 1] ** 2,
-                                  flight.eff[2] * kf * s[R.F_ROTOR + 2] ** 2, flight.eff[3] * kf * s[R.F_ROTOR + 3] ** 2)
-                m = R.B_MIX
-                flight.rec_state[0, L.ACT, r] = w0 + w1 + w2 + w3
-                for a in range(1, 4):
-                    tq = b[m + 4 * a] * w0 + b[m + 4 * a + 1] * w1 + b[m + 4 * a + 2] * w2 + b[m + 4 * a + 3] * w3
-                    flight.rec_state[0, L.ACT + a, r] = tq / sched.arm if a < 3 else tq
+                thrust, tx, ty, tz = rotor_wrench(s, flight.eff, b)
+                flight.rec_state[0, L.ACT, r] = thrust
+                flight.rec_state[0, L.ACT + 1, r] = tx / sched.arm
+                flight.rec_state[0, L.ACT + 2, r] = ty / sched.arm
+                flight.rec_state[0, L.ACT + 3, r] = tz
             else:
                 flight.rec_state[0, L.ACT, r] = cmd[0]
                 flight.rec_state[0, L.ACT + 1, r] = cmd[1] / sched.arm
