@@ -363,3 +363,82 @@ def test_every_vehicle_that_diverges_stops_and_the_earliest_is_reported():
     assert np.isnan(res.signal("position", "cf")[-1]).all() and np.isnan(res.signal("position", "cf2")[-1]).all()
     first = [np.argmax(np.isnan(res.signal("position", v)[:, 0])) for v in ("cf", "cf2")]
     assert f"vehicle {('cf', 'cf2')[int(np.argmin(first))]!r}" in res.message
+
+
+# --- formations on the rigid body ----------------------------------------------------------------
+
+def _formation(**over):
+    return load("crazyflie-formation", {"sim.t_final": 12.0, **over}).scenario
+
+
+def test_a_followers_fault_leaves_its_leader_and_the_other_follower_bit_identical():
+    """Data flow one way: follower1 loses 20 % of rotor 1 at 10 s. The leader and follower2 read nothing of
+    follower1, so their records are bit-identical to a flight without the fault; follower1's are
+    bit-identical up to the fault's time and differ after it."""
+    a = ff.simulate(_formation())
+    b = ff.simulate(_formation(**{"vehicle.follower1.fault": []}))
+    for v in ("leader", "follower2"):
+        np.testing.assert_array_equal(a.state[:, a.vehicles.index(v)], b.state[:, b.vehicles.index(v)])
+    i = a.vehicles.index("follower1")
+    before = a.time < 10.0
+    np.testing.assert_array_equal(a.state[before, i], b.state[before, i])
+    assert not np.array_equal(a.state[~before, i], b.state[~before, i])
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.02])
+def test_a_follower_reads_its_leaders_measured_state_through_the_delay(delay):
+    """Noise off: the relative position lam (7) the follower's law forms at each update equals the one from
+    its own reference pose and the leader's recorded position, taken the sensor delay earlier (0 or 10
+    control periods): the follower reads its leader's row, as measured, and nothing else. Round-off:
+    1e-12 m (one rotation and a difference of positions of order 1 m)."""
+    sensors = {"delay": delay}
+    sc = _formation(**{"sim.record_every": 4, "sim.t_final": 3.0,
+                       **{f"vehicle.{v}.sensors": sensors for v in ("leader", "follower1", "follower2")}})
+    res = ff.simulate(sc)
+    lag = int(round(delay / sc.sim.control_period))
+    lead = res.signal("position", "leader")
+    psi = res.signal("attitude", "leader")[:, 2]
+    from formflight.sim import layout as L
+
+    i = res.vehicles.index("follower1")
+    pose = res.state[:, i, L.POSE:L.POSE + 2]
+    lam = res.aux[:, i, L.A_LAM:L.A_LAM + 2]
+    k = np.arange(lag, len(res.time))
+    d = lead[k - lag, :2] - pose[k]
+    c, s = np.cos(psi[k - lag]), np.sin(psi[k - lag])
+    expected = np.column_stack([d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c])
+    np.testing.assert_allclose(lam[k], expected, rtol=0, atol=1e-12)
+
+
+def test_crazyflie_formation_holds_its_triangle_and_recovers_from_the_fault():
+    """The shipped crazyflie-formation (wind, turbulence, noise): before the fault both followers hold
+    their places within 5 cm (measured 3.1 and 3.2 cm); follower1's 20 % rotor loss throws it off (NSTSTSM:
+    0.88 m, more than 0.3 m) and it is back within 5 cm over 15-20 s (measured 3.0 cm); follower2 stays
+    within 5 cm throughout (measured 3.2 cm)."""
+    from formflight.analysis.evaluation import measured_formation_error
+
+    res = ff.simulate(load("crazyflie-formation").scenario)
+    assert res.ok
+    t = res.time
+    e = {v: np.linalg.norm(measured_formation_error(res, v), axis=1) for v in ("follower1", "follower2")}
+    calm = (t >= 5.0) & (t < 10.0)
+    assert e["follower1"][calm].max() < 0.05 and e["follower2"][calm].max() < 0.05
+    assert e["follower1"][(t >= 10.0) & (t < 13.0)].max() > 0.3
+    assert e["follower1"][t >= 15.0].max() < 0.05
+    assert e["follower2"][t >= 5.0].max() < 0.05
+
+
+def test_a_formation_stops_together_at_its_first_divergence():
+    """The paper's experiment 2 gains on the rigid body (inputs of 4e4 at t = 0) spin follower1 away at
+    about 0.2 s: the run stops there for every vehicle (NaN after), and the message names follower1."""
+    over = {"sim.t_final": 1.0, **{f"vehicle.{v}.plant": "rigid-body" for v in ("leader", "follower1", "follower2")}}
+    res = ff.simulate(load("paper-formation", over).scenario)
+    assert not res.ok and "vehicle 'follower1'" in res.message
+    for v in res.vehicles:
+        assert np.isnan(res.signal("position", v)[-1]).all()
+        assert np.isfinite(res.signal("position", v)[0]).all()
+
+
+def test_a_geometric_follower_is_refused():
+    with pytest.raises(ff.ConfigError, match="formation law"):
+        ff.simulate(_formation(**{"vehicle.follower2.controller": {"kind": "geometric", "gains": {}, "use_observer": False}}))

@@ -204,7 +204,8 @@ def derived_channels(series: Series, arrays: list[np.ndarray], comps: list[tuple
             if col == 1:
                 ax.set_title(f"zoom {zoom[0]:g}-{zoom[1]:g} s", fontsize=8)
             if row == 0 and col == 0:
-                ax.legend(fontsize=7, ncol=min(5, len(series) + 1), loc="upper right")
+                long = max(len(_label(lab)) for lab, _r, _v in series) > 12  # "law: vehicle" labels
+                ax.legend(fontsize=7, ncol=2 if long else min(5, len(series) + 1), loc="upper right")
     fig.suptitle(title)
     _grid_layout(fig, len(comps), ncol)
     save(fig, out, name, written, crop=False)

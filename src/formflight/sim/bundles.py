@@ -82,13 +82,14 @@ class Split(NamedTuple):
 
 
 class Stepwise(NamedTuple):
-    """The one vehicle of the step-by-step controller (:mod:`formflight.sim.stepwise`)."""
+    """The vehicles of a sampled controller: the one of the step-by-step controller
+    (:mod:`formflight.sim.stepwise`, V = 1), or every vehicle of a flight (:mod:`formflight.sim.flight`)."""
 
-    x: np.ndarray  # (1, NS): measured plant state and the controller's internal states
-    held: np.ndarray  # (1, NH): the command
-    aux: np.ndarray  # (1, NA): the last update's signals
-    rates: np.ndarray  # (1, NS): the internal states' rates
-    disturbance: np.ndarray  # (1, 6): the time cache (no disturbance)
-    reference: np.ndarray  # (1, NREF)
-    role: np.ndarray  # (1,) int: R_RUN
+    x: np.ndarray  # (V, NS): measured plant states and the controller's internal states
+    held: np.ndarray  # (V, NH): the commands
+    aux: np.ndarray  # (V, NA): the last update's signals
+    rates: np.ndarray  # (V, NS): the internal states' rates
+    disturbance: np.ndarray  # (V, 6): the time cache (no disturbance)
+    reference: np.ndarray  # (V, NREF)
+    role: np.ndarray  # (V,) int: R_RUN
     work: np.ndarray  # (NWK,)

@@ -723,22 +723,31 @@ def tracking_step_law(law, t_ref, h, vehicle, inputs):
 
     ``vehicle`` is a :class:`formflight.sim.bundles.Stepwise`, ``inputs`` the vehicle's
     :class:`formflight.sim.bundles.Inputs` (its model parameters as the true ones). The time cache
-    at ``t_ref``; then, for ``h > 0``, the internal states (observer (21), integrators z of (34),
-    command filter, actuator) advanced by forward Euler over h, ``X[12:] += h * X'[12:]``, with
-    the measured plant state already in ``X[:12]`` and the command held since the previous call;
-    then the controller update (33)-(34), (4), whose outputs land in ``held``. A plain compiled
-    function (not inlined), so that the ahead-of-time module (:mod:`formflight.build`) exports it
-    with the project's options.
+    at ``t_ref``, then :func:`vehicle_step_law` on vehicle 0. A plain compiled function (not
+    inlined), so that the ahead-of-time module (:mod:`formflight.build`) exports it with the
+    project's options.
     """
-    X, dX, wk = vehicle.x, vehicle.rates, vehicle.work
     fill_time_cache(t_ref, 0, inputs, vehicle.disturbance, vehicle.reference, vehicle.role)
+    vehicle_step_law(law, 0, h, vehicle, inputs)
+
+
+@jit
+def vehicle_step_law(law, i, h, vehicle, inputs):
+    """The sampled controller's update of vehicle i of ``vehicle`` (a :class:`formflight.sim.bundles.Stepwise`
+    whose time cache is filled): for ``h > 0``, the internal states (observer (21), integrators z of
+    (34), command filter, actuator, and a follower's formation states of (54)-(55)) advanced by
+    forward Euler over h, ``X[i, 12:] += h * X'[i, 12:]``, with the measured plant states already in
+    ``X[:, :12]`` and the command held since the previous call; then the controller update
+    (33)-(34), (4) (a follower's formation law (54)-(55) first, against its leader's row of X),
+    whose outputs land in ``held[i]``."""
+    X, dX, wk = vehicle.x, vehicle.rates, vehicle.work
     if h > 0.0:
         for j in range(dX.shape[1]):
-            dX[0, j] = 0.0
-        vehicle_derivative(law, 0, X, inputs, vehicle.disturbance, vehicle.reference, vehicle.held, dX, wk)
+            dX[i, j] = 0.0
+        vehicle_derivative(law, i, X, inputs, vehicle.disturbance, vehicle.reference, vehicle.held, dX, wk)
         for j in range(L.NPLANT, X.shape[1]):
-            X[0, j] += h * dX[0, j]
-    vehicle_update(law, 0, X, inputs, vehicle.disturbance, vehicle.reference, vehicle.held, vehicle.aux, wk)
+            X[i, j] += h * dX[i, j]
+    vehicle_update(law, i, X, inputs, vehicle.disturbance, vehicle.reference, vehicle.held, vehicle.aux, wk)
 
 
 @jit

@@ -287,6 +287,17 @@ def series_of(study: Study) -> F.Series:
     return [(name, res, name) for name in res.vehicles]
 
 
+def follower_series(study: Study) -> F.Series:
+    """Every follower of every variant, labelled by its name (and the variant's, where there are several)."""
+    out = []
+    for v in study.variants:
+        r = study.results[v.label]
+        for name in r.vehicles:
+            if r.config["vehicles"][r.vehicles.index(name)].get("follower"):
+                out.append((name if len(study.variants) == 1 else f"{v.label}: {name}", r, name))
+    return out
+
+
 def figure_tasks(study: Study, sf: ScenarioFile, out: Path, prefix: str = "") -> list[drawing.FigureTask]:
     """The figure set of a run, one task a figure, the costliest first (see :mod:`.drawing`).
 
@@ -309,7 +320,7 @@ def figure_tasks(study: Study, sf: ScenarioFile, out: Path, prefix: str = "") ->
         partial(F.channels, s, "attitude_error", None, att, f"Attitude errors ({tag})", out,
                 f"{prefix}attitude_errors", zoom=(w0, w1)),
     ]
-    followers = [(lab, r, v) for lab, r, v in s if r.config["vehicles"][r.vehicles.index(v)].get("follower")]
+    followers = follower_series(study)
     if followers:
         lam = [(0, "lambda_x", "m"), (1, "lambda_y", "m"), (2, "e_psi", "rad")]
         errors = [(0, "lambda_x error", "m"), (1, "lambda_y error", "m")]
