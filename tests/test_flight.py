@@ -413,7 +413,7 @@ def test_a_follower_reads_its_leaders_measured_state_through_the_delay(delay):
 def test_crazyflie_formation_holds_its_triangle_and_recovers_from_the_fault():
     """The shipped crazyflie-formation (wind, turbulence, noise): before the fault both followers hold
     their places within 5 cm (measured 3.1 and 3.2 cm); follower1's 20 % rotor loss throws it off (NSTSTSM:
-    0.88 m, more than 0.3 m) and it is back within 5 cm over 15-20 s (measured 3.0 cm); follower2 stays
+    0.88 m, more than 0.3 m) and it is back within 5 cm over 15-20 s (measured 3.0 cm, x-y); follower2 stays
     within 5 cm throughout (measured 3.2 cm)."""
     from formflight.analysis.evaluation import measured_formation_error
 
