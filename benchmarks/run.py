@@ -86,7 +86,16 @@ def machine() -> dict:
             versions[pkg] = None
     from formflight.sim import loader as aot
     k = aot.kernel()
-    return {"cpu": model, "cores": os.cpu_count(), "kernel": k.kind, "kernel_origin": k.origin,
+    flags = set()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("flags"):
+                flags = set(line.split(":", 1)[1].split())
+                break
+    except OSError:
+        pass
+    vector = "AVX-512" if "avx512f" in flags else ("AVX2" if "avx2" in flags else "unknown")
+    return {"cpu": model, "vector_extensions": vector, "cores": os.cpu_count(), "kernel": k.kind, "kernel_origin": k.origin,
             "python": platform.python_version(), "platform": platform.platform(), "versions": versions}
 
 
@@ -447,6 +456,13 @@ def bench_profile() -> dict:
     return out
 
 
+def bench_ceiling() -> dict:
+    """This machine's throughput of the loop's operations and the ceiling they set (``ceiling.py``)."""
+    import ceiling
+
+    return ceiling.measure()
+
+
 def sampled_shares() -> dict:
     """Shares of the warm kernel's time by shared object, sampled with ``perf`` (when it exists):
     the compiled code itself, libm (pow, sin/cos, ...), the OS kernel (page faults), the rest."""
@@ -503,7 +519,9 @@ def write(results: dict, out: Path) -> None:
     f = results["formation"]
     si0, si1 = results["speed_index_before"], results["speed_index_after"]
     L = ["# formflight benchmarks\n",
-         f"Measured by `make bench` on {results['date']}: {m['cpu']}, {m['cores']} cores, Python {m['python']}, "
+         f"Measured by `make bench` on {results['date']}: {m['cpu']} "
+         f"({m.get('vector_extensions', 'vector extensions not recorded')}), "
+         f"{m['cores']} cores, Python {m['python']}, "
          f"numba {m['versions']['numba']} (kernel: {'ahead-of-time module' if m['kernel'] == 'aot' else 'JIT'}; "
          f"runs and formation levels on Python threads, one per core), "
          f"numpy {m['versions']['numpy']}, scipy {m['versions']['scipy']}, RotorPy {m['versions']['rotorpy']}. "
@@ -641,17 +659,59 @@ def write(results: dict, out: Path) -> None:
                  f"the four observer evaluations (24 channels, a pow each) take about "
                  f"{4 * pt['derivative.observer_six_channels'] / (4 * d + u):.0%} of it and the six law terms "
                  f"{pt['update.six_law_terms'] / (4 * d + u):.0%}.")
-    L.append("- Floating-point operations per vehicle-step, counted by hand from the kernel: about 200 per "
-             "derivative evaluation (plant 30, six observer channels 100, integrator rates 60, filters 15, "
-             "thrust direction 15) times four, about 170 for the controller update and about 470 for the RK4 "
-             "combinations of the 36 integrated states: about 1,450, plus 20-60 divisions.")
-    L.append("- Distance to this CPU's limit: a scalar kernel that only did its pow and sin/cos calls would run "
-             f"at {1e9 / p['libm_ns_per_step']:,.0f} vehicle-steps/s per core (by the isolated timings). About 1,450 "
-             "flops at two cores' SIMD peak would allow roughly ten times the "
-             "measured rate (speed-notes.md: about 14.6M vehicle-steps/s on two cores); reaching it needs "
-             "polynomial pow/sincos inlined and vectorised across runs, which this kernel does not do.\n")
+    if "ceiling" in results:
+        L += ceiling_section(results)
     L += history(out, results)
     (out / "RESULTS.md").write_text("\n".join(L) + "\n")
+
+
+def ceiling_section(results: dict) -> list[str]:
+    """The section on the machine's limit (``ceiling.py``) and each workload's share of it."""
+    c = results["ceiling"]
+    tp, counts = c["throughput"], c["counts"]
+    sc, la = tp["scalar_ns"], tp["lanes_ns"]
+    labels = {"flop": "add, subtract, multiply (a fused multiply-add counts two)", "compare": "compare",
+              "divide": "divide", "sqrt": "square root", "pow": "pow (libm; lanes: vecmath.power)",
+              "sin_cos_half": "sin or cos (libm; lanes: half of vecmath.sin_cos)",
+              "inverse_trig": "asin, atan (libm, also in the lanes)"}
+    cores = results["machine"]["cores"]
+    L = ["## Against the machine's limit\n",
+         "`benchmarks/ceiling.py`: this machine's throughput of each operation the loop is made of (one core, "
+         f"independent values; scalar with numba's vectorisers off, in lanes {tp['lanes_vector_width_doubles']} "
+         "doubles a vector), and the operations of one vehicle-step, counted by `benchmarks/op_count.py` as the "
+         f"kernel's own code runs them at t = {counts['at_s']:g} s of {counts['scenario']} (two time-cache fills, "
+         "one controller update, four derivative evaluations, RK4's sums over "
+         f"{counts['rk4_states']} states). The ceiling is a vehicle-step every sum of count x time, per core: "
+         "arithmetic only, no loads, stores, branches or records.\n",
+         "| operation | per vehicle-step | scalar ns | lanes ns | scalar ns per step | lanes ns per step |",
+         "|---|---|---|---|---|---|"]
+    for g, n in sorted(counts["groups"].items(), key=lambda kv: -kv[1] * sc[kv[0]]):
+        L.append(f"| {labels.get(g, g)} | {n:,.0f} | {sc[g]:.3f} | {la[g]:.3f} | {n * sc[g]:.0f} | {n * la[g]:.0f} |")
+    cs, cl = c["ceiling_scalar"], c["ceiling_lanes"]
+    L.append(f"| **ceiling, one core** | | | | {cs['ns_per_step']:.0f} ns: {cs['vehicle_steps_per_s']:,.0f} "
+             f"vehicle-steps/s | {cl['ns_per_step']:.0f} ns: {cl['vehicle_steps_per_s']:,.0f} vehicle-steps/s |\n")
+    rows = []
+    b = results["batch"]
+    one = [r for r in b["rows"] if r["runs"] == 1]
+    if one:
+        rows.append(("one run (experiment 1 randomised, scalar kernel, one core)", one[0]["vehicle_steps_per_s"],
+                     cs["vehicle_steps_per_s"], "scalar, 1 core"))
+    f = results["formation"]
+    rows.append(("paper-formation (3 vehicles, levels on threads)", f["vehicle_steps_per_s"],
+                 cores * cs["vehicle_steps_per_s"], f"scalar, {cores} cores"))
+    b1000 = [r for r in b["rows"] if r["runs"] == 1000]
+    if b1000:
+        rows.append(("1000-run batch, lanes", b1000[0]["vehicle_steps_per_s"], cores * cl["vehicle_steps_per_s"],
+                     f"lanes, {cores} cores"))
+    cmp_ = b.get("lanes_vs_scalar")
+    if cmp_:
+        rows.append(("1000-run batch, scalar kernel", cmp_["scalar"]["vehicle_steps_per_s"],
+                     cores * cs["vehicle_steps_per_s"], f"scalar, {cores} cores"))
+    L += ["| workload | vehicle-steps/s | ceiling | of it |", "|---|---|---|---|"]
+    for what, v, ceil, kind in rows:
+        L.append(f"| {what} | {v:,.0f} | {ceil:,.0f} ({kind}) | {v / ceil:.0%} |")
+    L.append("")
+    return L
 
 
 def history(out: Path, current: dict) -> list[str]:
@@ -690,7 +750,8 @@ def main() -> None:
              ("reference", lambda: bench_reference(a.quick)), ("rotorpy", lambda: bench_rotorpy(a.quick)),
              ("crazyflow", lambda: bench_crazyflow(a.quick)), ("registered_law", lambda: bench_registered_law(a.quick)),
              ("flight", lambda: bench_flight(a.quick)), ("robustness", lambda: bench_robustness(a.quick)),
-             ("cold_start", bench_cold_start), ("memory", bench_memory), ("profile", bench_profile)]
+             ("cold_start", bench_cold_start), ("memory", bench_memory), ("profile", bench_profile),
+             ("ceiling", bench_ceiling)]
     for name, fn in steps:
         print(f"benchmark: {name} ...", file=sys.stderr, flush=True)
         res[name] = fn()
