@@ -336,8 +336,27 @@ def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, fig
     for label, r in study.results.items():
         if not r.ok:
             click.echo(f"  {label}: {r.message}", err=True)
+    _report_separation(target / "metrics.json" if (target / "metrics.json").exists() else out / "metrics.json")
     if bad:
         sys.exit(1)
+
+
+def _report_separation(metrics: Path) -> None:
+    """A line on standard error for each run in which two vehicles came closer than the safety distance."""
+    import json
+
+    try:
+        runs = json.loads(metrics.read_text())["runs"]
+    except (OSError, ValueError, KeyError):
+        return
+    for r in runs:
+        sep = (r.get("formation") or {}).get("separation") or {}
+        if sep.get("breach_at_s") is not None:
+            a, b = sep["breach_pair"]
+            click.echo(f"  {r['label']}: {a} and {b} came closer than the safety distance "
+                       f"({sep['safety_distance_m']:g} m) at t = {sep['breach_at_s']:g} s; closest approach "
+                       f"{sep['closest_m']:.3g} m at t = {sep['closest_at_s']:g} s ({' and '.join(sep['closest_pair'])})",
+                       err=True)
 
 
 @main.command()

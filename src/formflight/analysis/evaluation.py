@@ -192,8 +192,14 @@ def run_metrics(label: str, res: SimResult, analysis: dict[str, Any], extra: dic
         if "saturated_updates" in s:
             vehicles[v]["rotor_saturation"] = {"saturated_updates": s["saturated_updates"],
                                                "control_updates": s["control_updates"]}
-    return {"label": label, "controller": kinds, "status": res.status, "message": res.message,
-            "diverged_at": res.diverged_at, **(extra or {}), "vehicles": vehicles}
+    out = {"label": label, "controller": kinds, "status": res.status, "message": res.message,
+           "diverged_at": res.diverged_at, **(extra or {}), "vehicles": vehicles}
+    from .formations import formation_metrics
+
+    form = formation_metrics(res, analysis)
+    if form is not None:
+        out["formation"] = form
+    return out
 
 
 def settings_of(res: SimResult) -> dict[str, Any]:

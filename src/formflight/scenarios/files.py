@@ -225,6 +225,8 @@ _analysis = Table({
     "relative_band": Num(0.02, "relative convergence band, fraction of the initial error", lo=0, hi=1, lo_open=True),
     "observer_band": Num(0.1, "observer convergence band", "m/s^2 or rad/s^2", lo=0, lo_open=True),
     "chatter_window": Vec(2, None, "window of the chattering figures (default: steady window)", "s"),
+    "safety_distance": Num(None, "distance no two vehicles may come closer than (reported when broken)", "m",
+                           lo=0, lo_open=True),
 })
 
 SCHEMA = Table({
@@ -333,8 +335,31 @@ def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario
 
 
 def build(raw: dict[str, Any], source: str = "") -> ScenarioFile:
-    """Validate a raw scenario table (as read from TOML) and build its objects."""
+    """Validate a raw scenario table (as read from TOML) and build its objects (a ``[formation]`` table
+    first expanded into its vehicles: :func:`expand_formation`)."""
+    raw = expand_formation(raw)
     return objects(SCHEMA.check("", copy.deepcopy(raw)), raw, source)
+
+
+def expand_formation(raw: dict[str, Any]) -> dict[str, Any]:
+    """A scenario table whose ``[formation]`` (shape, count, spacing, topology, layers, layer_spacing,
+    offsets, gains, follower: :func:`formflight.model.shapes.formation_tables`) is replaced by the
+    ``[[vehicle]]`` tables it places: the file's one vehicle leads, the others follow it. A table
+    without ``[formation]`` is returned as it is."""
+    if "formation" not in raw:
+        return raw
+    from ..model.shapes import formation_tables
+
+    form = raw["formation"]
+    if not isinstance(form, dict):
+        raise ConfigError("formation", form, "a table (shape, count, spacing, topology, follower, ...)")
+    vehicles = raw.get("vehicle", [])
+    if not isinstance(vehicles, list) or len(vehicles) != 1 or not isinstance(vehicles[0], dict):
+        raise ConfigError("vehicle", f"{len(vehicles) if isinstance(vehicles, list) else vehicles} tables",
+                          "exactly one [[vehicle]] with [formation]: the formation's leader")
+    out = {k: v for k, v in raw.items() if k != "formation"}
+    out["vehicle"] = formation_tables(copy.deepcopy(vehicles[0]), copy.deepcopy(form))
+    return out
 
 
 def objects(cfg: dict[str, Any], raw: dict[str, Any] | None = None, source: str = "") -> ScenarioFile:
