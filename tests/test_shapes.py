@@ -80,9 +80,9 @@ def test_a_formation_table_expands_into_its_vehicles_and_errors_name_the_key():
     f2 = sc.vehicles[2]
     assert f2.follower.leader == "f1" and f2.follower.lam_x == 2.0 and f2.follower.lam_y == 0.0
     np.testing.assert_allclose(f2.position, [1.0, -2.0, 1.0], atol=EXACT)  # 4 m behind a leader heading +y
-    for bad, key in (({"shape": "wedgie"}, "formation.shape"), ({"shape": "line", "count": 0}, "formation.count"),
-                     ({"shape": "line", "spacings": 1.0}, "formation.spacings"),
-                     ({"shape": "line", "follower": {"name": "x"}}, "formation.follower.name")):
+    for bad, key in (({"shape": "wedgie", "count": 3}, "formation.shape"), ({"shape": "line", "count": 0}, "formation.count"),
+                     ({"shape": "line", "count": 3, "spacings": 1.0}, "formation.spacings"),
+                     ({"shape": "line", "count": 3, "follower": {"name": "x"}}, "formation.follower.name")):
         with pytest.raises(ff.ConfigError, match=key.replace(".", r"\.")):
             build({**raw, "formation": bad})
 
@@ -131,3 +131,17 @@ def test_the_separation_check_fires_on_a_near_collision_and_not_otherwise():
     assert near.closest < 0.1 and abs(near.closest_at - 2.5) < 0.2
     far = separation(pair(False), safety=0.5)
     assert far.breach_at is None and far.closest > 0.99
+
+
+def test_a_chain_of_fifty_is_string_unstable_and_its_tail_comes_too_close():
+    """chain-50 over its first 5 s: the spacing error's RMS over 2.5-5 s grows from 5.3e-5 m at the first
+    follower to 58 m at the last (a factor of 1.1e6; more than 1e4 asserted), the first links amplify it
+    3.2 times at most (more than 2 asserted), and two vehicles of the chain's middle come within 0.32 m of
+    each other at 0.98 s, breaking its 0.5 m safety distance at 0.94 s (f27 and f28)."""
+    sf = load("chain-50", {"sim.t_final": 5.0})
+    res = ff.simulate(sf.scenario)
+    s = string_stability(res, tuple(sf.analysis["steady_window"]))
+    rms = s["chains"][0]["rms_m"]
+    assert len(rms) == 49 and rms[-1] / rms[0] > 1e4 and s["largest_l2"] > 2.0
+    sep = separation(res, sf.analysis["safety_distance"])
+    assert sep.breach_pair == ("f27", "f28") and abs(sep.breach_at - 0.94) < 0.05 and sep.closest < 0.5

@@ -61,11 +61,17 @@ def late_window(window: tuple[float, float]) -> tuple[float, float]:
 
 def _slot_tracking(res: SimResult, vehicle: str, fe: np.ndarray, ok, t: np.ndarray, band: float, rel: float,
                    window: tuple[float, float]) -> dict[str, Any]:
-    """A follower's position against its slot: ``p_L - R(psi_L) lam_d`` in x-y (on the leader's axes)
-    and the leader's altitude plus ``dz``: ``-(lam - lam_d)`` and ``z_F - z_L - dz``."""
+    """A follower's position against its slot: ``p_L - R(psi_L) lam_d`` in x-y (on its leader's axes)
+    and its formation root's altitude plus ``dz`` (the offset is the root's, as the follower's altitude
+    reference is: :class:`formflight.control.formation.FollowerSpec`): ``-(lam - lam_d)`` and
+    ``z_F - z_root - dz``."""
+    lead = {v["name"]: (v.get("follower") or {}).get("leader") for v in res.config["vehicles"]}
     cfg = next(v for v in res.config["vehicles"] if v["name"] == vehicle)
     f = cfg["follower"]
-    dz = res.signal("position", vehicle)[ok, 2] - res.signal("position", f["leader"])[ok, 2] - f.get("dz", 0.0)
+    root = f["leader"]
+    while lead[root] is not None:
+        root = lead[root]
+    dz = res.signal("position", vehicle)[ok, 2] - res.signal("position", root)[ok, 2] - f.get("dz", 0.0)
     e = np.column_stack([-fe, dz])
     out = _tracking(t, e, AXES, band, rel, window)
     out["convergence_time_all_axes"] = _num(M.convergence_time(t, np.linalg.norm(e, axis=1), band))

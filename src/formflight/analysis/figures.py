@@ -265,3 +265,32 @@ def robustness_curves(rows, factor: str, unit: str, title: str, out: Path, name:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     save(fig, out, name, written)
+
+
+def string_stability(chains: list[tuple[str, list[list[str]], list[list[float]]]], separation: list, title: str,
+                     out: Path, name: str, written: list[Path]):
+    """Left: each chain's spacing-error RMS (m, log scale) against the depth of its vehicles (links from
+    the root), one line per chain and run; right: the closest distance between any two vehicles over time,
+    with the safety distance dashed. ``chains``: (label, chains' vehicles, their RMS); ``separation``:
+    (label, :class:`formflight.analysis.formations.Separation`, safety distance or None)."""
+    plt = _plt()
+    fig, (a0, a1) = plt.subplots(1, 2, figsize=(9, 3.6))
+    for k, (lab, _vehicles, rms) in enumerate(chains):
+        for c, r in enumerate(rms):  # (the chains' vehicles name them in metrics.json)
+            a0.semilogy(np.arange(1, len(r) + 1), r, "o-", ms=2.5, lw=0.9, color=color(lab, k), alpha=0.8,
+                        label=_label(lab) if c == 0 else None)
+    a0.set_xlabel("depth (links from the formation's root)")
+    a0.set_ylabel("spacing error RMS (m)")
+    a0.set_title("along each chain", fontsize=9)
+    a0.legend(fontsize=7)
+    for k, (lab, sep, safety) in enumerate(separation):
+        m = np.isfinite(sep.distance)
+        a1.plot(sep.time[m], sep.distance[m], color=color(lab, k), lw=1.0, label=_label(lab))
+        if safety is not None and k == 0:
+            a1.axhline(safety, color="k", ls="--", lw=0.8, label="safety distance")
+    a1.set_xlabel("t (s)")
+    a1.set_ylabel("closest distance (m)")
+    a1.set_title("between any two vehicles", fontsize=9)
+    a1.legend(fontsize=7)
+    fig.suptitle(title)
+    save(fig, out, name, written)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .files import SCHEMA
+from .files import FORMATION, SCHEMA
 from .schema import document
 
 HEADER = """# Scenario file reference
@@ -32,8 +32,23 @@ This table is generated from `formflight.scenarios.files.SCHEMA` (`python -m for
 """
 
 
+FORMATION_HEADER = """
+## `[formation]`: many vehicles from a shape
+
+A file with one `[[vehicle]]` and a `[formation]` table flies that vehicle as the leader of `count`
+vehicles placed in a shape on its axes (x forward, y left, z up), each follower following a vehicle
+nearer the leader (`formflight.model.shapes`). Before the keys above are checked the table is
+expanded into the followers' `[[vehicle]]` tables, named `f1`, `f2`, ..., started in their places,
+each with the keys of `formation.follower` and its `follower` place; `formflight show` prints them.
+
+| key | type | default | allowed; unit | meaning |
+|---|---|---|---|---|
+"""
+
+
 def render() -> str:
-    return HEADER + "\n".join(document(SCHEMA)) + "\n"
+    return (HEADER + "\n".join(document(SCHEMA)) + "\n" + FORMATION_HEADER
+            + "\n".join(document(FORMATION, "formation")) + "\n")
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -38,11 +38,12 @@ from ..model import disturbances as D
 from ..model.faults import RotorFault
 from ..model.observers import ObserverGains
 from ..model.params import Limits, VehicleParams, preset
+from ..model.shapes import SHAPES, TOPOLOGIES
 from ..model.trajectories import Axis, Reference, circle, hover, s_curve, step
 from ..model.wind import Gust, Wind
 from ..sim import stepwise
 from ..sim.config import MAX_DT, CommandFilter, Scenario, Sensors, SimConfig, VehicleSpec
-from .schema import REQUIRED, Bool, Either, Kinded, Num, Str, StrList, Table, TableList, Vec
+from .schema import REQUIRED, Bool, Either, Kinded, Num, Raw, Str, StrList, Table, TableList, Vec
 
 KINDS = tuple(k.value for k in ControllerKind)  # the built-in laws; kind_names() adds the registered ones
 RULES = ("equal-gains", "equal-peak", "equal-rms")
@@ -136,7 +137,8 @@ _controller = Table({
 _follower = Table({
     "leader": Str(REQUIRED, "name of the vehicle it follows"),
     "lam_x": Num(REQUIRED, "desired lambda_x (7)", "m"), "lam_y": Num(REQUIRED, "desired lambda_y (7)", "m"),
-    "psi_rel": Num(0.0, "desired psi_F - psi_L", "rad"), "dz": Num(0.0, "altitude offset above the leader", "m"),
+    "psi_rel": Num(0.0, "desired psi_F - psi_L", "rad"),
+    "dz": Num(0.0, "altitude offset above the formation root's reference", "m"),
     "gains": Table({"c_m": Vec(3, 1.0, lo=0, lo_open=True), "k_m1": Vec(3, 2.0, lo=0, lo_open=True),
                     "k_m2": Vec(3, 0.1, lo=0, lo_open=True), "k_m3": Vec(3, 0.01, lo=0, lo_open=True),
                     "band": Num(0.0, "band on s_m (0: as written)", lo=0)}, "formation law (54)-(55)"),
@@ -228,6 +230,22 @@ _analysis = Table({
     "safety_distance": Num(None, "distance no two vehicles may come closer than (reported when broken)", "m",
                            lo=0, lo_open=True),
 })
+
+#: A scenario's ``[formation]`` (expanded into vehicles before :data:`SCHEMA` sees the file:
+#: :func:`expand_formation`).
+FORMATION = Table({
+    "shape": Str(REQUIRED, "where the vehicles stand, on the leader's axes", SHAPES),
+    "count": Num(REQUIRED, "vehicles, the leader included (per layer)", integer=True, lo=1),
+    "spacing": Num(1.0, "distance between neighbours", "m", lo=0, lo_open=True),
+    "topology": Str("tree", "who follows whom: nearest vehicle nearer the leader, the one before, or the leader",
+                    TOPOLOGIES),
+    "layers": Num(1, "copies of the shape stacked upward", integer=True, lo=1),
+    "layer_spacing": Num(None, "height between layers (default: spacing)", "m", lo=0, lo_open=True),
+    "offsets": Raw("shape = 'offsets': [x, y] or [x, y, z] of each vehicle, the leader's [0, 0] first", "list"),
+    "gains": _follower.fields["gains"],
+    "follower": Raw("every follower's vehicle keys (as [[vehicle]], without name, position and follower)", "table",
+                    {}),
+}, "vehicles placed in a shape behind the file's one [[vehicle]], its leader")
 
 SCHEMA = Table({
     "name": Str(REQUIRED, "scenario name"),
@@ -357,8 +375,12 @@ def expand_formation(raw: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(vehicles, list) or len(vehicles) != 1 or not isinstance(vehicles[0], dict):
         raise ConfigError("vehicle", f"{len(vehicles) if isinstance(vehicles, list) else vehicles} tables",
                           "exactly one [[vehicle]] with [formation]: the formation's leader")
+    form = FORMATION.check("formation", copy.deepcopy(form))
+    if "gains" not in raw["formation"]:
+        del form["gains"]
+    form = {k: v for k, v in form.items() if v is not None}
     out = {k: v for k, v in raw.items() if k != "formation"}
-    out["vehicle"] = formation_tables(copy.deepcopy(vehicles[0]), copy.deepcopy(form))
+    out["vehicle"] = formation_tables(copy.deepcopy(vehicles[0]), form)
     return out
 
 

@@ -212,6 +212,21 @@ class Table:
 
 
 @dataclass
+class Raw:
+    """A value passed on as it is, checked by whatever builds it (a list of offsets, a template table)."""
+
+    doc: str = ""
+    type_name: str = "value"
+    default: Any = None
+
+    def check(self, path: str, v: object) -> Any:
+        return v
+
+    def kind(self) -> str:
+        return self.type_name
+
+
+@dataclass
 class Kinded:
     """A table whose other keys depend on its ``kind``."""
 

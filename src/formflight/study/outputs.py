@@ -19,6 +19,7 @@ import numpy as np
 
 from ..analysis import evaluation as ev
 from ..analysis import figures as F
+from ..analysis import formations
 from ..analysis import tables as T
 from ..core.errors import ConfigError
 from ..core.signals import signals_held
@@ -330,6 +331,9 @@ def figure_tasks(study: Study, sf: ScenarioFile, out: Path, prefix: str = "") ->
             partial(F.channels, followers, "formation", None, lam, f"Formation variables ({tag})", out,
                     f"{prefix}formation_variables"),
         ]
+    if any(len(c) > 2 for v in study.variants for c in formations.chains(study.results[v.label])):
+        tasks.append(partial(_chains_and_separation, study, sf.analysis, f"String stability and separation ({tag})",
+                             out, f"{prefix}string_stability"))
     tasks += [
         partial(F.channels, s, "attitude", "attitude_reference", att, f"Attitude tracking ({tag})", out,
                 f"{prefix}attitude_tracking"),
@@ -339,6 +343,21 @@ def figure_tasks(study: Study, sf: ScenarioFile, out: Path, prefix: str = "") ->
         partial(F.xy_projection, s, f"x-y projection ({tag})", out, f"{prefix}xy_projection"),
     ]
     return tasks
+
+
+def _chains_and_separation(study: Study, analysis: dict, title: str, out: Path, name: str, written: list[Path]) -> None:
+    """The string-stability figure (:func:`formflight.analysis.figures.string_stability`) of every variant."""
+    chains, seps = [], []
+    safety = analysis.get("safety_distance")
+    for v in study.variants:
+        r = study.results[v.label]
+        if not r.ok:
+            continue
+        s = formations.string_stability(r, tuple(analysis["steady_window"]))
+        chains.append((v.label, [c["vehicles"] for c in s["chains"]], [c["rms_m"] for c in s["chains"]]))
+        stride = max(1, -(-len(r.time) // formations.SEPARATION_SAMPLES))
+        seps.append((v.label, formations.separation(r, safety, stride), safety))
+    F.string_stability(chains, seps, title, out, name, written)
 
 
 def _formation_errors(followers: F.Series, comps, title: str, out: Path, name: str, written: list[Path],
