@@ -31,6 +31,7 @@ nav:
   - Scenario files: scenarios.md
   - Comparing your law: comparing-your-law.md
   - Flying a real vehicle: flying.md
+  - Formations of many: formations.md
   - Reproduction report: reproduction/REPORT.md
   - Outputs: outputs.md
   - Performance: performance.md
