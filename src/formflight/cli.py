@@ -422,6 +422,28 @@ def robustness(scenario: str, out: Path, factors, laws, levels, bound: float, se
 
 
 @main.command()
+@click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
+              help="The animation: .gif (default RUN_DIR/animation.gif) or .mp4 (needs ffmpeg).")
+@click.option("--run", "label", help="Which run of a comparison (a time series' name; default the first).")
+@click.option("--fps", type=click.IntRange(1, 60), default=20, show_default=True, help="Frames per second.")
+@click.option("--seconds", type=click.FloatRange(min=0, min_open=True),
+              help="Length of the animation (default the run's, up to 20 s).")
+@click.option("--trail", type=click.FloatRange(min=0), default=2.0, show_default=True,
+              help="Seconds of past path shown behind each vehicle.")
+@_guard
+def animate(run_dir: Path, out: Path | None, label: str | None, fps: int, seconds: float | None, trail: float) -> None:
+    """Write an animation of the vehicles of RUN_DIR (a folder of formflight run) in motion: a top view with
+    the formation's links and a 3-D view, the time and the largest formation error shown."""
+    _require("matplotlib", "plot", "the animation")
+    from .study.animation import animate as draw
+
+    t0 = time.perf_counter()
+    path = draw(run_dir, out, label, fps=fps, seconds=seconds, trail=trail)
+    click.echo(f"{path} written in {time.perf_counter() - t0:.1f} s")
+
+
+@main.command()
 @click.option("--jit/--no-jit", "also_jit", default=False, show_default=True,
               help="Also compile numba's just-in-time kernel into its cache (the fallback, and what the tests use).")
 @click.option("--rebuild", is_flag=True, help="Build the ahead-of-time kernel even where a valid one exists.")
