@@ -422,6 +422,48 @@ def robustness(scenario: str, out: Path, factors, laws, levels, bound: float, se
 
 
 @main.command()
+@click.argument("scenario")
+@click.option("--runs", type=click.IntRange(min=1), required=True, help="Runs of the sweep.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of every draw.")
+@click.option("--vary", "varies", multiple=True, metavar="KEY=DISTRIBUTION",
+              help="A key and its distribution: uniform(LO,HI), normal(MU,SIGMA), loguniform(LO,HI) or choice(A,B,...) "
+                   "(repeatable).")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Output folder (the same command again continues an interrupted sweep there).")
+@click.option("--law", help="One law of the scenario's compare list (default: the scenario's own controller).")
+@click.option("--bound", type=click.FloatRange(min=0, min_open=True), default=0.1, show_default=True,
+              help="A run succeeds when it does not diverge and every vehicle's steady maximum error is within this (m).")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override any key of the scenario first.")
+@click.option("--scheduler", help="A Dask scheduler's address (dask.distributed), e.g. tcp://10.0.0.5:8786.")
+@click.option("--workers", type=click.IntRange(min=1), help="A Dask LocalCluster of N worker processes.")
+@_guard
+def sweep(scenario: str, runs: int, seed: int, varies, out: Path, law: str | None, bound: float, sets,
+          scheduler: str | None, workers: int | None) -> None:
+    """Monte-Carlo sweep of SCENARIO: each run's keys drawn from the --vary distributions (seeded per run), a row
+    of metrics per run (rows.parquet), a summary (summary.md, summary.json) and the distributions' plots."""
+    from .study.sweep import SweepSpec, parse_vary, run_sweep
+
+    if scheduler and workers:
+        raise ConfigError("--workers", workers, "either --scheduler or --workers, not both")
+    over = _overrides(None, None, sets)
+    spec = SweepSpec(scenario, runs, seed, tuple(parse_vary(v) for v in varies), law, bound, tuple(over.items()))
+    tty = sys.stderr.isatty()
+
+    def progress(done: int, total: int, elapsed: float) -> None:
+        if tty:
+            left = elapsed / max(done, 1) * (total - done)
+            click.echo(f"\rsweep: {done:,}/{total:,} runs, {elapsed:.0f} s, about {left:.0f} s left  ", err=True,
+                       nl=False)
+
+    t0 = time.perf_counter()
+    summary = run_sweep(spec, out, scheduler=scheduler, workers=workers, progress=progress)
+    if tty:
+        click.echo("", err=True)
+    click.echo(f"{scenario}: {summary['runs']:,} runs in {time.perf_counter() - t0:.1f} s, {summary['succeeded']:,} "
+               f"succeeded ({summary['success_rate']:.1%}); {out / 'summary.md'}")
+
+
+@main.command()
 @click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
               help="The animation: .gif (default RUN_DIR/animation.gif) or .mp4 (needs ffmpeg).")
