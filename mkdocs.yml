@@ -32,6 +32,7 @@ nav:
   - Comparing your law: comparing-your-law.md
   - Flying a real vehicle: flying.md
   - Formations of many: formations.md
+  - Monte-Carlo sweeps: sweeps.md
   - Reproduction report: reproduction/REPORT.md
   - Outputs: outputs.md
   - Performance: performance.md
