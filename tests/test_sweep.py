@@ -93,7 +93,7 @@ def test_the_command_line_writes_its_outputs_and_says_what_is_wrong(tmp_path):
     assert res.exit_code == 0, res.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 8 and summary["succeeded"] == 8
-    assert (out / "summary.md").exists() and (out / "figures" / "cdf.png").exists()
+    assert (out / "summary.md").exists() and any((out / "figures").glob("cdf.*"))  # (the formats of the process)
     for bad, key in ((["--vary", "vehicle.0.params.mass=uniform(-1,-0.5)"], "params.mass"),
                      (["--vary", "nope=uniform(1,2)"], "nope"), (["--law", "pd"], "--law")):
         res = CliRunner().invoke(main, ["sweep", "paper-circle", "--runs", "2", "--out", str(tmp_path / "bad"), *bad])

@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from ..model.formation import to_body_frame
 from ..sim.result import SimResult
 from . import metrics as M
+from .formations import formation_metrics, measured_formation_error
 
 AXES = ("x", "y", "z")
 ANGLES = ("phi", "theta", "psi")
@@ -33,19 +33,6 @@ def events(res: SimResult, vehicle: str) -> list[float]:
             if 0 < t0 < res.time[-1]:
                 times.add(t0)
     return sorted(times)
-
-
-def measured_formation_error(res: SimResult, vehicle: str) -> np.ndarray | None:
-    """(lam_x, lam_y) of (7) from the *measured* positions minus the desired values, or None for a leader."""
-    cfg = next(v for v in res.config["vehicles"] if v["name"] == vehicle)
-    f = cfg.get("follower")
-    if f is None:
-        return None
-    pl = res.signal("position", f["leader"])
-    psi = res.signal("attitude", f["leader"])[:, 2]
-    pf = res.signal("position", vehicle)
-    lam = np.column_stack(to_body_frame(pl[:, 0] - pf[:, 0], pl[:, 1] - pf[:, 1], np.cos(psi), np.sin(psi)))  # (7)
-    return lam - np.array([f["lam_x"], f["lam_y"]])
 
 
 def late_window(window: tuple[float, float]) -> tuple[float, float]:
@@ -200,8 +187,6 @@ def run_metrics(label: str, res: SimResult, analysis: dict[str, Any], extra: dic
                                                "control_updates": s["control_updates"]}
     out = {"label": label, "controller": kinds, "status": res.status, "message": res.message,
            "diverged_at": res.diverged_at, **(extra or {}), "vehicles": vehicles}
-    from .formations import formation_metrics
-
     form = formation_metrics(res, analysis)
     if form is not None:
         out["formation"] = form

@@ -21,9 +21,22 @@ import numpy as np
 
 from ..core.errors import ConfigError
 from ..core.validation import positive
+from ..model.formation import to_body_frame
 from ..sim import layout as L
 from ..sim.result import SimResult
-from .evaluation import measured_formation_error
+
+
+def measured_formation_error(res: SimResult, vehicle: str) -> np.ndarray | None:
+    """(lam_x, lam_y) of (7) from the *measured* positions minus the desired values, or None for a leader."""
+    cfg = next(v for v in res.config["vehicles"] if v["name"] == vehicle)
+    f = cfg.get("follower")
+    if f is None:
+        return None
+    pl = res.signal("position", f["leader"])
+    psi = res.signal("attitude", f["leader"])[:, 2]
+    pf = res.signal("position", vehicle)
+    lam = np.column_stack(to_body_frame(pl[:, 0] - pf[:, 0], pl[:, 1] - pf[:, 1], np.cos(psi), np.sin(psi)))  # (7)
+    return lam - np.array([f["lam_x"], f["lam_y"]])
 
 
 def amplification(parent: np.ndarray, child: np.ndarray) -> tuple[float, float]:
