@@ -442,3 +442,63 @@ def test_a_formation_stops_together_at_its_first_divergence():
 def test_a_geometric_follower_is_refused():
     with pytest.raises(ff.ConfigError, match="formation law"):
         ff.simulate(_formation(**{"vehicle.follower2.controller": {"kind": "geometric", "gains": {}, "use_observer": False}}))
+
+
+def _lam_from(res, follower, lag):
+    """lam (7) from the follower's reference pose now and its leader's recorded position and heading
+    ``lag`` records earlier (each record one control update), for every record from ``lag`` on."""
+    from formflight.sim import layout as L
+
+    i = res.vehicles.index(follower)
+    lead = res.signal("position", "leader")
+    psi = res.signal("attitude", "leader")[:, 2]
+    k = np.arange(lag, len(res.time))
+    d = lead[k - lag, :2] - res.state[k, i, L.POSE:L.POSE + 2]
+    c, s = np.cos(psi[k - lag]), np.sin(psi[k - lag])
+    return np.column_stack([d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c])
+
+
+def _linked(link):
+    return _formation(**{"sim.record_every": 4, "sim.t_final": 3.0, "vehicle.follower1.follower.link": link,
+                         **{f"vehicle.{v}.sensors": {} for v in ("leader", "follower1", "follower2")}})
+
+
+def test_a_links_latency_delays_the_leaders_state_by_exactly_its_time():
+    """follower1's link 20 ms late (10 control periods), noise off: the lam (7) its law forms at each update
+    is the one from its leader's state 10 updates earlier, to round-off (1e-12 m); follower2, on a perfect
+    link, reads the leader's state of the same update."""
+    from formflight.sim import layout as L
+
+    res = ff.simulate(_linked({"latency": 0.02}))
+    i1, i2 = res.vehicles.index("follower1"), res.vehicles.index("follower2")
+    np.testing.assert_allclose(res.aux[10:, i1, L.A_LAM:L.A_LAM + 2], _lam_from(res, "follower1", 10), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res.aux[:, i2, L.A_LAM:L.A_LAM + 2], _lam_from(res, "follower2", 0), rtol=0, atol=1e-12)
+    with pytest.raises(ff.ConfigError, match="whole number of control periods"):
+        ff.simulate(_linked({"latency": 0.003}))
+
+
+def test_a_lost_packet_leaves_the_last_one_received_in_use():
+    """Loss 0.5, no latency: at every update follower1's lam is the one of its leader's state of that
+    update or of the last update whose packet arrived: the age of what it uses grows by one where a
+    packet is lost and falls to 0 where one arrives; about half are lost (0.5 +- 0.05 over 1,500 updates:
+    about four standard errors)."""
+    from formflight.sim import layout as L
+
+    res = ff.simulate(_linked({"loss": 0.5}))
+    i = res.vehicles.index("follower1")
+    lam = res.aux[:, i, L.A_LAM:L.A_LAM + 2]
+    age = np.full(len(res.time), -1)
+    for a in range(40):
+        fit = np.zeros(len(res.time), bool)
+        fit[a:] = np.all(np.abs(lam[a:] - _lam_from(res, "follower1", a)) <= 1e-12, axis=1)
+        age[(age < 0) & fit] = a
+    assert age.min() == 0 and age[0] == 0
+    steps = np.diff(age)
+    assert np.all((age[1:] == 0) | (steps == 1))
+    lost = float(np.mean(age[1:] > 0))
+    assert abs(lost - 0.5) < 0.05
+
+
+def test_an_imperfect_link_is_refused_on_the_papers_plant():
+    with pytest.raises(ff.ConfigError, match="Assumption 2"):
+        load("paper-formation", {"vehicle.follower1.follower.link": {"loss": 0.1}})

@@ -76,6 +76,41 @@ class FormationGains:
 
 
 @dataclass(frozen=True)
+class Link:
+    """What a follower receives of its leader's state (in place of the paper's Assumption 2: the leader's
+    state known at every instant). On the rigid-body plant only, where the controllers are sampled.
+
+    Attributes
+    ----------
+    latency : float
+        Age of every packet on arrival, s: a whole number of control periods.
+    loss : float
+        Probability that a packet is lost, each control period (0 <= loss < 1; seeded by the scenario's
+        seed); a lost packet leaves the last one received in use.
+    """
+
+    latency: float = 0.0
+    loss: float = 0.0
+
+    def __post_init__(self) -> None:
+        nonnegative("follower.link.latency", self.latency)
+        if not 0.0 <= finite("follower.link.loss", self.loss) < 1.0:
+            raise ConfigError("follower.link.loss", self.loss, "a probability from 0 to below 1")
+
+    @property
+    def perfect(self) -> bool:
+        return self.latency == 0.0 and self.loss == 0.0
+
+    def latency_updates(self, control_period: float) -> int:
+        """The latency in control periods; a ConfigError unless it is a whole number of them."""
+        n = self.latency / control_period
+        if abs(n - round(n)) > 1e-6 * max(1.0, n):
+            raise ConfigError("follower.link.latency", self.latency, f"a whole number of control periods of "
+                              f"{control_period:g} s")
+        return int(round(n))
+
+
+@dataclass(frozen=True)
 class FollowerSpec:
     """A follower's place in the formation.
 
@@ -90,6 +125,8 @@ class FollowerSpec:
     dz : float
         Altitude offset relative to the formation root's z_d, m (0 in the paper).
     gains : FormationGains
+    link : Link
+        What it receives of its leader (default: everything, at once, as the paper assumes).
     """
 
     leader: str
@@ -98,9 +135,12 @@ class FollowerSpec:
     psi_rel: float = 0.0
     dz: float = 0.0
     gains: FormationGains = field(default_factory=FormationGains)
+    link: Link = field(default_factory=Link)
 
     def __post_init__(self) -> None:
         if not isinstance(self.leader, str) or not self.leader:
             raise ConfigError("follower.leader", self.leader, "the name of another vehicle")
         for n in ("lam_x", "lam_y", "psi_rel", "dz"):
             object.__setattr__(self, n, finite(f"follower.{n}", getattr(self, n)))
+        if not isinstance(self.link, Link):
+            raise ConfigError("follower.link", self.link, "a Link")

@@ -127,7 +127,7 @@ def shape_offsets(shape: str, n: int, spacing: float = 1.0, *, layers: int = 1, 
 
 
 @dataclass(frozen=True)
-class Link:
+class Place:
     """One follower's place: the index of the vehicle it follows and its desired relative position."""
 
     follower: int
@@ -137,12 +137,12 @@ class Link:
     dz: float
 
 
-def leader_graph(offsets, topology: str = "tree") -> list[Link]:
+def leader_graph(offsets, topology: str = "tree") -> list[Place]:
     """Who follows whom in a formation of ``offsets`` (:func:`shape_offsets`, the leader first).
 
     Returns
     -------
-    list of Link
+    list of Place
         One per vehicle but the first, in order; each leader comes before its followers.
     """
     if topology not in TOPOLOGIES:
@@ -157,7 +157,7 @@ def leader_graph(offsets, topology: str = "tree") -> list[Link]:
         else:
             dist = np.linalg.norm(o[:i] - o[i], axis=1)
             j = int(np.argmin(np.round(dist, 9)))  # ties: the one nearest the leader in the order
-        links.append(Link(i, j, float(o[j, 0] - o[i, 0]), float(o[j, 1] - o[i, 1]), float(o[i, 2])))
+        links.append(Place(i, j, float(o[j, 0] - o[i, 0]), float(o[j, 1] - o[i, 1]), float(o[i, 2])))
     return links
 
 

@@ -17,7 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..control.formation import FollowerSpec, FormationGains
+from ..control.formation import FollowerSpec, FormationGains, Link
 from ..control.gains import (
     Bands,
     ControllerConfig,
@@ -139,6 +139,10 @@ _follower = Table({
     "lam_x": Num(REQUIRED, "desired lambda_x (7)", "m"), "lam_y": Num(REQUIRED, "desired lambda_y (7)", "m"),
     "psi_rel": Num(0.0, "desired psi_F - psi_L", "rad"),
     "dz": Num(0.0, "altitude offset above the formation root's reference", "m"),
+    "link": Table({"latency": Num(0.0, "age of the leader's state on arrival (whole control periods)", "s", lo=0),
+                   "loss": Num(0.0, "probability that a control period's packet is lost (the last one kept)",
+                               lo=0, hi=1, hi_open=True)},
+                  "what the follower receives of its leader's state (rigid-body plant; default: all, at once)"),
     "gains": Table({"c_m": Vec(3, 1.0, lo=0, lo_open=True), "k_m1": Vec(3, 2.0, lo=0, lo_open=True),
                     "k_m2": Vec(3, 0.1, lo=0, lo_open=True), "k_m3": Vec(3, 0.01, lo=0, lo_open=True),
                     "band": Num(0.0, "band on s_m (0: as written)", lo=0)}, "formation law (54)-(55)"),
@@ -571,7 +575,8 @@ def _build_vehicle(path: str, v: dict[str, Any]) -> VehicleSpec:
         fg = f["gains"]
         gains = _wrap(f"{path}.follower.gains", lambda: FormationGains(fg["c_m"], fg["k_m1"], fg["k_m2"], fg["k_m3"],
                                                                        fg["band"]))
-        follower = FollowerSpec(f["leader"], f["lam_x"], f["lam_y"], f["psi_rel"], f["dz"], gains)
+        link = _wrap(f"{path}.follower.link", lambda: Link(f["link"]["latency"], f["link"]["loss"]))
+        follower = FollowerSpec(f["leader"], f["lam_x"], f["lam_y"], f["psi_rel"], f["dz"], gains, link)
     tilt = _wrap(f"{path}.limits", lambda: math.radians(finite("tilt_max_deg", lim["tilt_max_deg"])))
     limits = _wrap(f"{path}.limits", lambda: Limits(tilt, lim["uz_floor"], lim["thrust_min"], lim["thrust_max"],
                                                     lim["roll_pitch_input_max"], lim["yaw_torque_max"],

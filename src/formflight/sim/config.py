@@ -294,6 +294,10 @@ class VehicleSpec:
         if self.faults and (self.plant is Plant.PAPER or self.params.rotors is None):
             raise ConfigError(f"vehicle.{self.name}.faults", [f.kind for f in self.faults], "none but on the "
                               "rigid-body plant with rotors (plant = 'rigid-body', a preset with rotors)")
+        if self.plant is Plant.PAPER and self.follower is not None and not self.follower.link.perfect:
+            raise ConfigError(f"vehicle.{self.name}.follower.link", self.follower.link, "a perfect link on the "
+                              "paper's plant (its follower reads its leader at every instant, Assumption 2); "
+                              "plant = 'rigid-body' for latency and loss")
         if self.plant is Plant.PAPER and not self.sensors.ideal:
             raise ConfigError(f"vehicle.{self.name}.sensors", self.sensors, "no noise or delay on the paper's "
                               "plant (its controller is integrated with it); plant = 'rigid-body' for sensors")

@@ -82,6 +82,10 @@ class Flight(NamedTuple):
     calm: np.ndarray  # (3,) zeros: the wind where there is none
     psi_turns: np.ndarray  # (V,) work: whole turns added to each sensor's yaw
     psi_last: np.ndarray  # (V,) work: each vehicle's last unwrapped yaw
+    link_leader: np.ndarray  # (F,) int: the vehicle whose state link k carries (row V + k of ctrl.x receives it)
+    link_ring: np.ndarray  # (F, longest latency + 1, 12): the packets in flight
+    link_length: np.ndarray  # (F,) int: each link's latency + 1, in control periods
+    link_lost: np.ndarray  # (F, updates) uint8: 1 where that update's packet is lost
 
 
 class FlightSchedule(NamedTuple):
@@ -218,6 +222,27 @@ def _advance(k, t, i, flight, dt, bound):
 
 
 @jit
+def _deliver(q, u, nv, flight, X):
+    """Link q at update u: the leader's measured state enters the link, and the packet sent the latency
+    earlier arrives in row ``nv + q`` of X, unless it is lost (then the row keeps the last one received;
+    the first packet always arrives)."""
+    src = flight.link_leader[q]
+    nd = flight.link_length[q]
+    ring = flight.link_ring[q]
+    slot = u % nd
+    for j in range(L.NPLANT):
+        ring[slot, j] = X[src, j]
+    if u == 0:
+        for r in range(1, nd):
+            for j in range(L.NPLANT):
+                ring[r, j] = ring[0, j]
+    if u == 0 or flight.link_lost[q, u] == 0:
+        arrived = (u + 1) % nd  # the oldest packet in flight: sent nd - 1 updates ago
+        for j in range(L.NPLANT):
+            X[nv + q, j] = ring[arrived, j]
+
+
+@jit
 def fly(law, flight, ctrl, inputs, sched, arm):
     """Fly the vehicles for the whole run, in step (module docstring): ``flight`` a :class:`Flight`,
     ``ctrl`` the controller's :class:`formflight.sim.bundles.Stepwise` (every vehicle), ``inputs`` its
@@ -226,7 +251,9 @@ def fly(law, flight, ctrl, inputs, sched, arm):
     functions or None.
 
     A follower's formation law reads its leader's row of ``ctrl.x``: the leader's measured state
-    (its sensors' noise and delay included), as a link from the leader would carry it. A vehicle that
+    (its sensors' noise and delay included), as a link from the leader would carry it; a follower with
+    an imperfect link (:class:`formflight.control.formation.Link`) reads row V + k instead, where link k
+    delivers that state its latency later, holding the last packet where one is lost. A vehicle that
     diverges stops there, and with it every vehicle of a formation (``sched.together``); the others
     fly on (``ctrl.role`` marks the stopped ones R_SKIP).
     """
@@ -234,7 +261,7 @@ def fly(law, flight, ctrl, inputs, sched, arm):
     dt = sched.dt
     n = sched.n_steps
     ce, re = sched.control_every, sched.record_every
-    nv = X.shape[0]
+    nv = flight.body.shape[0]  # the vehicles; rows nv + k of X are what link k delivers
     role = ctrl.role
     for i in range(nv):  # the first of the whole turns those of the initial yaw
         measured_state(flight.body[i], flight.measured[i])
@@ -268,6 +295,8 @@ def fly(law, flight, ctrl, inputs, sched, arm):
                 used = (u + 1) % nd  # the oldest measurement held: taken nd - 1 updates ago
                 for j in range(L.NPLANT):
                     X[i, j] = ring[used, j]
+            for q in range(flight.link_leader.shape[0]):  # the links: a leader's state sent now arrives later
+                _deliver(q, u, nv, flight, X)
             # every measurement first: a follower's law reads its leader's
             h = 0.0 if u == 0 else ce * dt
             fill_time_cache(t, 0, inputs, ctrl.disturbance, ctrl.reference, role)
@@ -370,7 +399,7 @@ def simulate_flight(scenario):
         if v.follower is not None and v.controller.kind is ControllerKind.GEOMETRIC:
             raise ConfigError(f"vehicle.{v.name}.controller.kind", "geometric", "a law with the formation law for "
                               "a follower (the geometric controller flies its own reference)")
-    seeds = np.random.SeedSequence(scenario.seed).spawn(2 * nv)  # each vehicle's noise, then its wind
+    seeds = np.random.SeedSequence(scenario.seed).spawn(3 * nv)  # each vehicle's noise, its wind, its link
     law = None
     if packed.law is not None:  # numba's JIT, handed the registered law's compiled functions
         from ..control.registry import quiet_first_class_functions
@@ -406,11 +435,26 @@ def simulate_flight(scenario):
                     delays + 1, np.zeros((nv, 12)), summ, np.zeros((nv, 5), dtype=np.int64), rec_state, rec_aux,
                     rec_rotor, packed.dist[0], np.ascontiguousarray(packed.dsamp), packed.g[0, :, L.G_K1:L.G_K1 + 4].copy(),
                     np.stack([limits_row(v.limits) for v in vehicles]), np.zeros((nv, 9)), np.zeros((nv, 10)),
-                    np.zeros((3, 3, 3)), wind, windy, *faults, np.ones(4), np.zeros(3), np.zeros(nv), np.zeros(nv))
-    ctrl = Stepwise(packed.x0[0].copy(), np.zeros((nv, L.NH)), np.zeros((nv, L.NA)), np.zeros((nv, L.NS)),
-                    np.zeros((nv, 6)), np.zeros((nv, L.NREF)), np.full(nv, L.R_RUN, dtype=np.int64), np.empty(L.NWK))
+                    np.zeros((3, 3, 3)), wind, windy, *faults, np.ones(4), np.zeros(3), np.zeros(nv), np.zeros(nv),
+                    np.zeros(0, dtype=np.int64), np.zeros((0, 1, 12)), np.ones(0, dtype=np.int64),
+                    np.zeros((0, n_upd), dtype=np.uint8))
+    settings = packed.ci.copy()
+    linked = [i for i, v in enumerate(vehicles) if v.follower is not None and not v.follower.link.perfect]
+    nl = len(linked)
+    latency = np.array([vehicles[i].follower.link.latency_updates(sim.control_period) for i in linked], dtype=np.int64)
+    lost = np.zeros((nl, n_upd), dtype=np.uint8)
+    for q, i in enumerate(linked):
+        lost[q] = np.random.default_rng(seeds[2 * nv + i]).random(n_upd) < vehicles[i].follower.link.loss
+        settings[i, L.I_LEADER] = nv + q  # its law reads what its link delivers
+    flight = flight._replace(link_leader=packed.ci[linked, L.I_LEADER].astype(np.int64),
+                             link_ring=np.zeros((nl, int(latency.max(initial=0)) + 1, 12)),
+                             link_length=latency + 1, link_lost=lost)
+    rows_x = np.vstack([packed.x0[0], np.zeros((nl, L.NS))])
+    role = np.concatenate([np.full(nv, L.R_RUN, dtype=np.int64), np.full(nl, L.R_SKIP, dtype=np.int64)])
+    ctrl = Stepwise(rows_x, np.zeros((nv + nl, L.NH)), np.zeros((nv + nl, L.NA)), np.zeros((nv + nl, L.NS)),
+                    np.zeros((nv + nl, 6)), np.zeros((nv + nl, L.NREF)), role, np.empty(L.NWK))
     mp = packed.mp[0]
-    inputs = Inputs(mp, mp, packed.ci, packed.g[0], packed.ref[0], packed.dist[0], np.zeros((0, nv, 6)))
+    inputs = Inputs(mp, mp, settings, packed.g[0], packed.ref[0], packed.dist[0], np.zeros((0, nv, 6)))
     together = any(v.follower is not None for v in vehicles)
     sched = FlightSchedule(float(sim.dt), int(n), int(sim.control_every), int(sim.record_every),
                            float(sim.divergence_bound), float(sim.summary_band), float(sim.steady_start), together)
