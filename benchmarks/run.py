@@ -38,6 +38,8 @@ TARGETS = {
     "registered_law_time_ratio": 1.15,
     "flight_vehicle_steps_per_s": 300_000,
     "robustness_350_runs_s": 120.0,
+    "sweep_10000_runs_s": 120.0,
+    "many_1000_vehicles_60s_s": 60.0,
 }
 
 
@@ -205,6 +207,39 @@ def bench_flight(quick: bool) -> dict:
     return {"what": "crazyflie-circle (NSTSTSM on the full rigid body: quaternion, rotors with a 72 ms motor lag "
                     "and speed limits, rotor drag, sensor noise, control every 4 steps), 20 s, dt = 5e-4, RK4, full "
                     "recording, one core", **t, "vehicle_steps": vs, "vehicle_steps_per_s": vs / t["median_s"]}
+
+
+def bench_sweep(quick: bool) -> dict:
+    """`formflight sweep` of paper-circle (dt = 1e-3, 20 s runs), 10,000 runs with two keys drawn, into a new
+    folder: rows, summary and figure included (a new process, as a user runs it)."""
+    runs = 1000 if quick else 10_000
+    with tempfile.TemporaryDirectory() as d:
+        cmd = [sys.executable, "-m", "formflight.cli", "sweep", "paper-circle", "--runs", str(runs), "--seed", "7",
+               "--set", "sim.dt=1e-3", "--vary", "vehicle.0.params.mass=uniform(1.6,2.4)",
+               "--vary", "vehicle.0.position=choice([0.1,0,0],[0.5,0.5,0])", "--out", f"{d}/sweep"]
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        wall = time.perf_counter() - t
+        summary = json.loads(Path(f"{d}/sweep/summary.json").read_text())
+    return {"what": f"formflight sweep paper-circle --runs {runs} (dt = 1e-3, 20 s runs, mass and start drawn), a new "
+                    "process, rows.parquet, summary and CDF figure included", "runs": runs, "wall_s": wall,
+            "succeeded": summary["succeeded"], "vehicle_steps_per_s": runs * 20_000 / wall}
+
+
+def bench_many(quick: bool) -> dict:
+    """A 1000-vehicle grid (grid-100 with formation.count = 1000: a tree of nearest neighbours), dt = 1e-3,
+    records every 100 steps; flown for 5 s (2 s quick) and timed, the minute of the target extrapolated."""
+    from formflight.scenarios.files import load
+
+    tf = 2.0 if quick else 5.0
+    sf = load("grid-100", {"formation.count": 1000, "sim.t_final": tf, "sim.record_every": 100})
+    t = time.perf_counter()
+    res = ff.simulate(sf.scenario)
+    wall = time.perf_counter() - t
+    vs = 1000 * sf.scenario.sim.n_steps
+    return {"what": f"1000 vehicles on a 2 m grid (a tree of nearest neighbours, {res.status}), dt = 1e-3, {tf:g} s of "
+                    "flight, records every 0.1 s", "flight_s": tf, "wall_s": wall, "vehicle_steps_per_s": vs / wall,
+            "sixty_seconds_s": wall * 60.0 / tf}
 
 
 ROBUSTNESS_FACTORS = ("motor_time_constant", "noise", "control_period", "wind_speed", "turbulence", "disturbance",
@@ -614,6 +649,14 @@ def write(results: dict, out: Path) -> None:
     if ro:
         L.append(f"## 9. The robustness study\n\n{ro['what']}: {ro['runs']} runs in {ro['wall_s']:.1f} s "
                  f"({ro['vehicle_steps_per_s']:,.0f} vehicle-steps/s), {ro['succeeded']} of them within 0.1 m.\n")
+    sw, mv = results.get("sweep"), results.get("many")
+    if sw:
+        L.append(f"## 10. A Monte-Carlo sweep\n\n{sw['what']}: {sw['runs']:,} runs in {sw['wall_s']:.1f} s "
+                 f"({sw['vehicle_steps_per_s']:,.0f} vehicle-steps/s), {sw['succeeded']:,} succeeded.\n")
+    if mv:
+        L.append(f"## 11. A thousand vehicles\n\n{mv['what']}: {mv['wall_s']:.1f} s "
+                 f"({mv['vehicle_steps_per_s']:,.0f} vehicle-steps/s); a minute of it would take about "
+                 f"{mv['sixty_seconds_s']:.0f} s.\n")
     p = results["profile"]
     L.append("## Profile of one vehicle-step\n")
     L.append(f"- NSTSTSM circle, RK4, dt = 1e-3 (minimum of 7 interleaved runs of each variant): "
@@ -750,6 +793,7 @@ def main() -> None:
              ("reference", lambda: bench_reference(a.quick)), ("rotorpy", lambda: bench_rotorpy(a.quick)),
              ("crazyflow", lambda: bench_crazyflow(a.quick)), ("registered_law", lambda: bench_registered_law(a.quick)),
              ("flight", lambda: bench_flight(a.quick)), ("robustness", lambda: bench_robustness(a.quick)),
+             ("sweep", lambda: bench_sweep(a.quick)), ("many", lambda: bench_many(a.quick)),
              ("cold_start", bench_cold_start), ("memory", bench_memory), ("profile", bench_profile),
              ("ceiling", bench_ceiling)]
     for name, fn in steps:
@@ -801,6 +845,14 @@ def main() -> None:
     tg.append({"what": f"robustness study of crazyflie-circle, {ro['runs']} runs of 20 s",
                "measured": f"{ro['wall_s']:.1f} s", "target": f"<= {TARGETS['robustness_350_runs_s']:.0f} s",
                "met": ro["wall_s"] <= TARGETS["robustness_350_runs_s"]})
+    sw = res["sweep"]
+    tg.append({"what": f"formflight sweep of paper-circle, {sw['runs']:,} runs of 20 s (rows and summary included)",
+               "measured": f"{sw['wall_s']:.1f} s", "target": f"<= {TARGETS['sweep_10000_runs_s']:.0f} s",
+               "met": sw["wall_s"] <= TARGETS["sweep_10000_runs_s"]})
+    mv = res["many"]
+    tg.append({"what": f"1000-vehicle formation, 60 s at dt = 1e-3 (from {mv['flight_s']:g} s flown)",
+               "measured": f"{mv['sixty_seconds_s']:.0f} s", "target": f"<= {TARGETS['many_1000_vehicles_60s_s']:.0f} s",
+               "met": mv["sixty_seconds_s"] <= TARGETS["many_1000_vehicles_60s_s"]})
     res["targets"] = tg
     write(res, Path(a.out))
     print((Path(a.out) / "RESULTS.md").read_text())
