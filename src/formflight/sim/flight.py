@@ -29,7 +29,7 @@ import numpy as np
 
 from ..control.gains import ControllerKind
 from ..control.geometric import geometric_command, limits_row
-from ..core.jit import jit
+from ..core.jit import jit, jit_inline
 from ..model import rows as R
 from ..model.faults import fault_arrays
 from ..model.rigid_body import (
@@ -51,8 +51,8 @@ class Flight(NamedTuple):
 
     body: np.ndarray  # (V, NF) rigid-body states
     row: np.ndarray  # (V, NB) rigid-body parameters
-    rates: np.ndarray  # (V, 4, NF) RK4 stage rates
-    stage: np.ndarray  # (V, NF) RK4 stage states
+    rates: np.ndarray  # (4, NF) work: RK4 stage rates (one vehicle at a time)
+    stage: np.ndarray  # (NF,) work: an RK4 stage's state
     command: np.ndarray  # (V, 4) rotor speed commands, or the wrench without rotors
     thrusts: np.ndarray  # (V, 4) rotor thrusts of the last update
     disturbance: np.ndarray  # (V, 3, 6) the plant's disturbances at t, t + dt/2, t + dt
@@ -86,6 +86,11 @@ class Flight(NamedTuple):
     link_ring: np.ndarray  # (F, longest latency + 1, 12): the packets in flight
     link_length: np.ndarray  # (F,) int: each link's latency + 1, in control periods
     link_lost: np.ndarray  # (F, updates) uint8: 1 where that update's packet is lost
+    body1: np.ndarray  # (NF,) work: one vehicle's rigid-body state (copied in and out: views cost reference counts)
+    measured1: np.ndarray  # (12,) work: one vehicle's measurement
+    command1: np.ndarray  # (4,) work: one vehicle's rotor speed commands
+    disturbance1: np.ndarray  # (1, 3, 6) work: one vehicle's disturbances at t, t + dt/2, t + dt
+    wind1: np.ndarray  # (3,) work: one vehicle's wind at a stage
 
 
 class FlightSchedule(NamedTuple):
@@ -99,19 +104,22 @@ class FlightSchedule(NamedTuple):
     together: bool  # a formation: the first divergence stops every vehicle (else each stops alone)
 
 
-@jit
-def _plant_disturbance(t, hidx, i, dist, sampled, out):
-    """The six disturbance accelerations acting on vehicle i's plant at t (half-step index ``hidx``) into ``out``."""
+@jit_inline
+def _plant_disturbance(t, hidx, i, dist, sampled, out, a, c):
+    """The six disturbance accelerations acting on vehicle i's plant at t (half-step index ``hidx``) into
+    ``out[a, c]``."""
     for j in range(6):
-        out[j] = true_disturbance(t, hidx, i, dist, sampled, j)
+        out[a, c, j] = true_disturbance(t, hidx, i, dist, sampled, j)
 
 
-@jit
+@jit_inline
 def _sense(k, i, flight):
     """Vehicle i's true 12-state at step k into ``flight.measured[i]``, its yaw unwrapped: whole turns added
     to the sensor's (-pi, pi] so that it moves by less than pi a step."""
-    meas = flight.measured[i]
-    measured_state(flight.body[i], meas)
+    meas = flight.measured1
+    for j in range(R.NF):
+        flight.body1[j] = flight.body[i, j]
+    measured_state(flight.body1, meas)
     if k > 0:
         dpsi = meas[5] + flight.psi_turns[i] - flight.psi_last[i]
         if dpsi > math.pi:
@@ -120,9 +128,11 @@ def _sense(k, i, flight):
             flight.psi_turns[i] += 2.0 * math.pi
     meas[5] += flight.psi_turns[i]
     flight.psi_last[i] = meas[5]
+    for j in range(12):
+        flight.measured[i, j] = meas[j]
 
 
-@jit
+@jit_inline
 def _rotor_commands(t, i, flight, held, arm):
     """Vehicle i's held command ``[u1, u2, u3, u4]`` as the wrench ``(u1, l u2, l u3, u4)``, the rotors'
     thrusts with roll and pitch first and their speeds into ``flight.command[i]`` (the wrench itself
@@ -150,44 +160,52 @@ def _rotor_commands(t, i, flight, held, arm):
         cmd[0], cmd[1], cmd[2], cmd[3] = thrust, tx, ty, tz
 
 
-@jit
+@jit_inline
 def _record(t, r, i, flight, ctrl, arm):
     """Record r of vehicle i: its true 12-state, the controller's states and signals, the delivered
     wrench (as u1 ... u4) and the rotor speeds."""
-    s = flight.body[i]
-    b = flight.row[i]
-    meas = flight.measured[i]
-    out = flight.rec_state[i]
+    out = flight.rec_state
     for j in range(L.NPLANT):
-        out[j, r] = meas[j]
+        out[i, j, r] = flight.measured[i, j]
     for j in range(L.NPLANT, L.NS):
-        out[j, r] = ctrl.x[i, j]
-    if b[R.B_ROTORS] > 0.0:
+        out[i, j, r] = ctrl.x[i, j]
+    if flight.row[i, R.B_ROTORS] > 0.0:
         for q in range(4):
             flight.eff[q] = flight.fault_eff[i, q] if t >= flight.fault_time[i, q] else 1.0
-        thrust, tx, ty, tz = rotor_wrench(s, flight.eff, b)
+        for j in range(R.NF):
+            flight.body1[j] = flight.body[i, j]
+        thrust, tx, ty, tz = rotor_wrench(flight.body1, flight.eff, flight.row[i])
     else:
-        cmd = flight.command[i]
-        thrust, tx, ty, tz = cmd[0], cmd[1], cmd[2], cmd[3]
-    out[L.ACT, r] = thrust
-    out[L.ACT + 1, r] = tx / arm[i]
-    out[L.ACT + 2, r] = ty / arm[i]
-    out[L.ACT + 3, r] = tz
+        thrust, tx, ty, tz = (flight.command[i, 0], flight.command[i, 1], flight.command[i, 2],
+                              flight.command[i, 3])
+    out[i, L.ACT, r] = thrust
+    out[i, L.ACT + 1, r] = tx / arm[i]
+    out[i, L.ACT + 2, r] = ty / arm[i]
+    out[i, L.ACT + 3, r] = tz
     for j in range(L.NA):
         flight.rec_aux[i, j, r] = ctrl.aux[i, j]
     for q in range(4):
-        flight.rec_rotor[i, q, r] = s[R.F_ROTOR + q]
+        flight.rec_rotor[i, q, r] = flight.body[i, R.F_ROTOR + q]
 
 
-@jit
+@jit_inline
 def _advance(k, t, i, flight, dt, bound):
     """One RK4 step of vehicle i's rigid body (its quaternion renormalised); False where a state left
-    ``bound`` or is not finite (then ``flight.status[i]`` says which, and when)."""
-    s, b, kk, st = flight.body[i], flight.row[i], flight.rates[i], flight.stage[i]
-    dc = flight.disturbance[i]
-    cmd = flight.command[i]
-    _plant_disturbance(t + 0.5 * dt, 2 * k + 1, i, flight.plant_dist, flight.sampled, dc[1])
-    _plant_disturbance(t + dt, 2 * k + 2, i, flight.plant_dist, flight.sampled, dc[2])
+    ``bound`` or is not finite (then ``flight.status[i]`` says which, and when). Works on copies of the
+    vehicle's rows (``flight.body1``, ...) and writes its state back."""
+    s, kk, st = flight.body1, flight.rates, flight.stage
+    b = flight.row[i]
+    dc = flight.disturbance1
+    cmd = flight.command1
+    w = flight.wind1
+    for j in range(R.NF):
+        s[j] = flight.body[i, j]
+    for q in range(4):
+        cmd[q] = flight.command[i, q]
+    for j in range(6):
+        dc[0, 0, j] = flight.disturbance[i, 0, j]
+    _plant_disturbance(t + 0.5 * dt, 2 * k + 1, i, flight.plant_dist, flight.sampled, dc, 0, 1)
+    _plant_disturbance(t + dt, 2 * k + 2, i, flight.plant_dist, flight.sampled, dc, 0, 2)
     for stg in range(4):
         if stg == 0:
             for j in range(R.NF):
@@ -200,8 +218,10 @@ def _advance(k, t, i, flight, dt, bound):
         ts = t + 0.5 * tc * dt
         for q in range(4):
             flight.eff[q] = flight.fault_eff[i, q] if ts >= flight.fault_time[i, q] else 1.0
-        w = flight.wind[i, 2 * k + tc] if flight.windy[i] else flight.calm
-        rigid_body_rates(st, cmd, dc[tc], w, flight.eff, b, kk[stg])
+        windy = flight.windy[i] != 0
+        for c in range(3):
+            w[c] = flight.wind[i, 2 * k + tc, c] if windy else 0.0
+        rigid_body_rates(st, cmd, dc[0, tc], w, flight.eff, b, kk[stg])
     for j in range(R.NF):
         s[j] += dt / 6.0 * (kk[0, j] + 2.0 * kk[1, j] + 2.0 * kk[2, j] + kk[3, j])
     qn = math.sqrt(s[R.F_QUAT] ** 2 + s[R.F_QUAT + 1] ** 2 + s[R.F_QUAT + 2] ** 2 + s[R.F_QUAT + 3] ** 2)
@@ -210,18 +230,21 @@ def _advance(k, t, i, flight, dt, bound):
         if not (abs(s[j]) <= bound):  # NaN fails too
             bad = j
             break
-    if bad < 0 and qn > 0.0:
+    ok = bad < 0 and qn > 0.0
+    if ok:
         for j in range(4):
             s[R.F_QUAT + j] /= qn
-        return True
-    flight.status[i, 0] = L.S_NONFINITE if not math.isfinite(s[max(bad, 0)]) else L.S_BOUND
-    flight.status[i, 1] = k + 1
-    flight.status[i, 2] = i
-    flight.status[i, 3] = max(bad, 0)
-    return False
+    else:
+        flight.status[i, 0] = L.S_NONFINITE if not math.isfinite(s[max(bad, 0)]) else L.S_BOUND
+        flight.status[i, 1] = k + 1
+        flight.status[i, 2] = i
+        flight.status[i, 3] = max(bad, 0)
+    for j in range(R.NF):
+        flight.body[i, j] = s[j]
+    return ok
 
 
-@jit
+@jit_inline
 def _deliver(q, u, nv, flight, X):
     """Link q at update u: the leader's measured state enters the link, and the packet sent the latency
     earlier arrives in row ``nv + q`` of X, unless it is lost (then the row keeps the last one received;
@@ -272,7 +295,7 @@ def fly(law, flight, ctrl, inputs, sched, arm):
         for i in range(nv):
             if role[i] != L.R_RUN:
                 continue
-            _plant_disturbance(t, 2 * k, i, flight.plant_dist, flight.sampled, flight.disturbance[i, 0])
+            _plant_disturbance(t, 2 * k, i, flight.plant_dist, flight.sampled, flight.disturbance, i, 0)
             if flight.row[i, R.B_ROTORS] > 0.0:  # a stuck rotor turns at its speed whatever it is told
                 for q in range(4):
                     if t >= flight.stuck_time[i, q]:
@@ -430,14 +453,15 @@ def simulate_flight(scenario):
     rec_rotor = np.zeros((nv, 4, nrec))
     summ = np.zeros((nv, L.NM))
     summ[:, L.M_TOUT:L.M_TOUT + 3] = -1.0
-    flight = Flight(bodies, np.stack(rows), np.zeros((nv, 4, R.NF)), np.zeros((nv, R.NF)), np.zeros((nv, 4)),
+    flight = Flight(bodies, np.stack(rows), np.zeros((4, R.NF)), np.zeros(R.NF), np.zeros((nv, 4)),
                     np.zeros((nv, 4)), np.zeros((nv, 3, 6)), noise, np.zeros((nv, int(delays.max()) + 1, 12)),
                     delays + 1, np.zeros((nv, 12)), summ, np.zeros((nv, 5), dtype=np.int64), rec_state, rec_aux,
                     rec_rotor, packed.dist[0], np.ascontiguousarray(packed.dsamp), packed.g[0, :, L.G_K1:L.G_K1 + 4].copy(),
                     np.stack([limits_row(v.limits) for v in vehicles]), np.zeros((nv, 9)), np.zeros((nv, 10)),
                     np.zeros((3, 3, 3)), wind, windy, *faults, np.ones(4), np.zeros(3), np.zeros(nv), np.zeros(nv),
                     np.zeros(0, dtype=np.int64), np.zeros((0, 1, 12)), np.ones(0, dtype=np.int64),
-                    np.zeros((0, n_upd), dtype=np.uint8))
+                    np.zeros((0, n_upd), dtype=np.uint8), np.zeros(R.NF), np.zeros(12), np.zeros(4),
+                    np.zeros((1, 3, 6)), np.zeros(3))
     settings = packed.ci.copy()
     linked = [i for i, v in enumerate(vehicles) if v.follower is not None and not v.follower.link.perfect]
     nl = len(linked)
