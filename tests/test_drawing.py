@@ -191,9 +191,11 @@ def test_no_bar_where_standard_error_is_not_a_terminal(tmp_path):
 @needs_fork
 def test_ctrl_c_on_the_terminal_during_the_figures_leaves_nothing(tmp_path):
     """A terminal's Ctrl-C reaches every process of the group, the figure workers too: the run
-    exits 130, the workers are gone, and no staging folder or lock is left."""
-    cmd = [sys.executable, "-m", "formflight.cli", "run", "paper-formation", "--t-final", "20",
-           "--figure-format", "png", "--out", str(tmp_path / "d")]
+    exits 130, the workers are gone, and no staging folder or lock is left. (The whole run and three
+    formats, so that the figures take several seconds: with 20 s in PNG they were done within the time a
+    loaded machine took to notice they had begun, and the interrupt found the run finished.)"""
+    cmd = [sys.executable, "-m", "formflight.cli", "run", "paper-formation", "--figure-format", "png",
+           "--figure-format", "svg", "--figure-format", "pdf", "--out", str(tmp_path / "d")]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     deadline = time.monotonic() + 120

@@ -204,7 +204,8 @@ def valid(node: Any):
 TIED = ("sim.dt", "sim.t_final", ".p1", ".q1", ".p", ".q", ".gamma1", ".kind", ".row", ".preset",
         "controller.gains", "params", "model", "analysis.", "compare", "disturbance.", "reference.period",
         "sim.control_every", "sim.record_every", "limits.thrust_min", "name",
-        "sensors.")  # noise and delay: for plant = 'rigid-body' only (the delay a whole number of periods)
+        "sensors.",  # noise and delay: for plant = 'rigid-body' only (the delay a whole number of periods)
+        "follower.link.")  # likewise a late or lossy link (tests/test_flight.py)
 
 
 @pytest.mark.parametrize("field", [f for f in SCHEMA_FIELDS if not any(t in f for t in TIED)])
