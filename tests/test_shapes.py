@@ -145,3 +145,25 @@ def test_a_chain_of_fifty_is_string_unstable_and_its_tail_comes_too_close():
     assert len(rms) == 49 and rms[-1] / rms[0] > 1e4 and s["largest_l2"] > 2.0
     sep = separation(res, sf.analysis["safety_distance"])
     assert sep.breach_pair == ("f27", "f28") and abs(sep.breach_at - 0.94) < 0.05 and sep.closest < 0.5
+
+
+def test_a_run_can_stop_at_its_first_breach_of_the_safety_distance(tmp_path):
+    """chain-50 for 2 s with analysis.stop_at_breach: the run ends at 0.94 s (its records NaN after the
+    breach, as after a divergence), its message names the pair, and formflight run exits 1 as for a
+    divergence; without a safety distance the key is refused before anything runs."""
+    from click.testing import CliRunner
+
+    from formflight.cli import main
+    from formflight.study.experiment import run_study
+
+    sf = load("chain-50", {"sim.t_final": 2.0, "analysis.stop_at_breach": True})
+    res = next(iter(run_study(sf).results.values()))
+    assert res.status == "separation breached" and "'f27' and 'f28'" in res.message
+    p = res.signal("position", "f27")
+    after = res.time > 0.94 + 1e-9
+    assert np.isnan(p[after]).all() and np.isfinite(p[~after]).all()
+    out = CliRunner().invoke(main, ["run", "chain-50", "--t-final", "2", "--no-figures", "--set",
+                                    "analysis.stop_at_breach=true", "--out", str(tmp_path / "o")])
+    assert out.exit_code == 1 and "separation breached at t = 0.94 s" in out.output
+    with pytest.raises(ff.ConfigError, match="stop_at_breach"):
+        load("wedge-10", {"analysis.stop_at_breach": True})

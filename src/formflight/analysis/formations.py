@@ -213,3 +213,28 @@ def formation_metrics(res: SimResult, analysis: dict) -> dict | None:
                                        "links": [{"parent": g.parent, "child": g.child, "depth": g.depth,
                                                   "l2": g.l2, "peak": g.peak} for g in s["links"]]}
     return out
+
+
+def stop_at_breach(res: SimResult, safety: float) -> SimResult:
+    """The run cut at the first record at which two vehicles come closer than ``safety`` (m): its records
+    after it NaN (as after a divergence), its status ``"separation breached"`` and its message saying
+    when and which pair. A run that keeps its distances is returned as it is. (The kernel's online
+    summary, ``res.summary``, still covers the whole flight.)"""
+    import dataclasses
+
+    sep = separation(res, safety)
+    if sep.breach_at is None or not res.ok:
+        return res
+    k = int(np.searchsorted(res.time, sep.breach_at))
+    state, aux = res.state.copy(), res.aux.copy()
+    state[k + 1:] = np.nan
+    aux[k + 1:] = np.nan
+    rotors = None
+    if res.rotor_speeds is not None:
+        rotors = res.rotor_speeds.copy()
+        rotors[k + 1:] = np.nan
+    a, b = sep.breach_pair
+    message = (f"separation breached at t = {sep.breach_at:.6g} s: vehicles {a!r} and {b!r} within "
+               f"{sep.distance[k]:.3g} m of each other (safety distance {safety:g} m); the run is stopped there")
+    return dataclasses.replace(res, state=state, aux=aux, rotor_speeds=rotors, status="separation breached",
+                               message=message, diverged_at=sep.breach_at)

@@ -233,6 +233,7 @@ _analysis = Table({
     "chatter_window": Vec(2, None, "window of the chattering figures (default: steady window)", "s"),
     "safety_distance": Num(None, "distance no two vehicles may come closer than (reported when broken)", "m",
                            lo=0, lo_open=True),
+    "stop_at_breach": Bool(False, "stop a run at the first breach of safety_distance (its records end there)"),
 })
 
 #: A scenario's ``[formation]`` (expanded into vehicles before :data:`SCHEMA` sees the file:
@@ -404,6 +405,8 @@ def objects(cfg: dict[str, Any], raw: dict[str, Any] | None = None, source: str 
         a["steady_window"] = [t_final / 2, t_final]
     if a["chatter_window"] is None:
         a["chatter_window"] = list(a["steady_window"])
+    if a.get("stop_at_breach") and a.get("safety_distance") is None:
+        raise ConfigError("analysis.stop_at_breach", True, "a safety_distance to stop at (analysis.safety_distance)")
     for key in ("steady_window", "chatter_window"):
         t0, t1 = a[key]
         if t1 > t_final:  # a shortened run (e.g. --t-final): clip the window, or use the second half

@@ -175,7 +175,12 @@ def run_study(sf: ScenarioFile, rule: str | None = None,
                     raise
 
         run_on_daemons([worker] * n_threads)
+    safety = sf.analysis.get("safety_distance")
     for v, r in zip(vs, results):
+        if sf.analysis.get("stop_at_breach") and len(r.vehicles) > 1:
+            from ..analysis.formations import stop_at_breach
+
+            r = stop_at_breach(r, safety)
         study.results[v.label] = r
     return study
 
