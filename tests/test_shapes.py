@@ -167,3 +167,23 @@ def test_a_run_can_stop_at_its_first_breach_of_the_safety_distance(tmp_path):
     assert out.exit_code == 1 and "separation breached at t = 0.94 s" in out.output
     with pytest.raises(ff.ConfigError, match="stop_at_breach"):
         load("wedge-10", {"analysis.stop_at_breach": True})
+
+
+def test_followers_start_with_the_leaders_heading_and_bad_tables_name_their_key():
+    """Found in review: followers were placed by the leader's heading but started at psi = 0; offsets of
+    the wrong type raised a bare ValueError."""
+    raw = {"name": "t", "vehicle": [{"name": "lead", "attitude": [0.0, 0.0, 1.0], "reference": {"kind": "hover"}}],
+           "formation": {"shape": "line", "count": 3, "link": {"latency": 0.0, "loss": 0.0}}}
+    sc = build(raw).scenario
+    assert all(v.attitude[2] == 1.0 for v in sc.vehicles)
+    for bad, key in (({"shape": "offsets", "count": 2, "offsets": "abc"}, "formation.offsets"),
+                     ({"shape": "line", "count": 2, "follower": [1]}, "formation.follower")):
+        with pytest.raises(ff.ConfigError, match=key.replace(".", r"\.")):
+            build({**raw, "formation": bad})
+
+
+def test_a_placed_follower_can_be_overridden_by_name_and_the_count_varied():
+    """Found in review: --set vehicle.f3.... failed (the followers did not exist before the expansion)."""
+    sc = load("wedge-10", {"vehicle.f3.follower.lam_x": 2.0}).scenario
+    assert next(v for v in sc.vehicles if v.name == "f3").follower.lam_x == 2.0
+    assert len(load("wedge-10", {"formation.count": 4}).scenario.vehicles) == 4

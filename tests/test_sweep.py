@@ -107,3 +107,24 @@ def test_dask_with_two_workers_gives_the_local_rows(tmp_path):
     S.run_sweep(spec, tmp_path / "local", batch=8)
     S.run_sweep(spec, tmp_path / "dask", batch=8, workers=2)
     assert _rows(tmp_path / "dask") == _rows(tmp_path / "local")
+
+
+def test_choices_keep_their_types_and_each_run_has_its_own_seed():
+    """Found in review: the draws were rebuilt from their display text, so choice(true,false) came back as
+    the strings 'True' and 'False'; and every run had the scenario's one seed (the same noise in all)."""
+    spec = S.SweepSpec("crazyflie-step", 4, 2, (S.parse_vary('vehicle.cf.controller.anti_windup=choice(true,false)'),
+                                                S.parse_vary('vehicle.cf.position=choice([0,0,1],[0.1,0,1])')))
+    back = S.spec_from_json(json.loads(json.dumps(spec.to_json())))
+    assert back.varies == spec.varies and back.varies[0].args == (True, False)
+    seeds = {S.scenario_of(back, S._base(back), k)[1].seed for k in range(4)}
+    assert len(seeds) == 4
+
+
+def test_a_varied_formation_size_is_summarised_over_every_runs_vehicles(tmp_path):
+    """Found in review: the summary took the vehicles of the first row only (KeyError for a larger run)."""
+    spec = S.SweepSpec("wedge-10", 4, 0, (S.parse_vary("formation.count=choice(2,3)"),),
+                       overrides=(("sim.t_final", 1.0), ("sim.dt", 2e-3)))
+    summary = S.run_sweep(spec, tmp_path / "s")
+    assert summary["runs"] == 4
+    rows = _rows(tmp_path / "s")
+    assert {r["vary.formation.count"] for r in rows} <= {2, 3} and all("f1.steady_max" in r for r in rows)

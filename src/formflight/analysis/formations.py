@@ -41,12 +41,16 @@ def measured_formation_error(res: SimResult, vehicle: str) -> np.ndarray | None:
 
 def amplification(parent: np.ndarray, child: np.ndarray) -> tuple[float, float]:
     """``(||child||_2 / ||parent||_2, max|child| / max|parent|)`` of two error series (rows: samples; the
-    norm of a row first where they have columns), on a uniform grid. inf where the parent's is 0."""
+    norm of a row first where they have columns), on a uniform grid: inf where only the parent's is 0, nan
+    where both are."""
     p = np.linalg.norm(parent, axis=1) if parent.ndim == 2 else np.abs(parent)
     c = np.linalg.norm(child, axis=1) if child.ndim == 2 else np.abs(child)
     l2p, l2c = float(np.sqrt(np.sum(p * p))), float(np.sqrt(np.sum(c * c)))
     pkp, pkc = float(p.max()), float(c.max())
-    return (l2c / l2p if l2p > 0 else np.inf), (pkc / pkp if pkp > 0 else np.inf)
+    def ratio(c, p):
+        return c / p if p > 0 else (np.inf if c > 0 else np.nan)  # nan: no error on either side
+
+    return ratio(l2c, l2p), ratio(pkc, pkp)
 
 
 def leaders_of(res: SimResult) -> dict[str, str | None]:
@@ -113,7 +117,7 @@ def string_stability(res: SimResult, window: tuple[float, float] | None = None) 
     rms = {v: float(np.sqrt(np.mean(np.sum(e * e, axis=1)))) for v, e in errors.items()}
     return {"links": links, "largest_l2": max((g.l2 for g in links), default=None),
             "largest_peak": max((g.peak for g in links), default=None),
-            "string_stable": all(g.l2 <= 1.0 for g in links),
+            "string_stable": all(not g.l2 > 1.0 for g in links),  # (nan: no error to amplify)
             "chains": [{"vehicles": c, "rms_m": [rms[v] for v in c[1:]]} for c in chains(res)]}
 
 
@@ -167,8 +171,9 @@ def separation(res: SimResult, safety: float | None = None, stride: int = 1) -> 
             dist[k], pair_at[k] = math.sqrt(d2.flat[flat]), divmod(flat, nv)
         else:
             d, j = tree(pos[k]).query(pos[k], k=2)
+            other = np.where(j[:, 1] == np.arange(nv), j[:, 0], j[:, 1])  # coincident vehicles: not itself
             i = int(np.argmin(d[:, 1]))
-            dist[k], pair_at[k] = d[i, 1], (i, j[i, 1])
+            dist[k], pair_at[k] = d[i, 1], (i, other[i])
     k = int(np.nanargmin(dist))
     names = res.vehicles
     pair = tuple(sorted((names[pair_at[k, 0]], names[pair_at[k, 1]])))
@@ -218,8 +223,9 @@ def formation_metrics(res: SimResult, analysis: dict) -> dict | None:
 def stop_at_breach(res: SimResult, safety: float) -> SimResult:
     """The run cut at the first record at which two vehicles come closer than ``safety`` (m): its records
     after it NaN (as after a divergence), its status ``"separation breached"`` and its message saying
-    when and which pair. A run that keeps its distances is returned as it is. (The kernel's online
-    summary, ``res.summary``, still covers the whole flight.)"""
+    when and which pair. A run that keeps its distances, or that diverged (its divergence is what it
+    reports), is returned as it is. (The kernel's online summary, ``res.summary``, still covers the whole
+    flight.)"""
     import dataclasses
 
     sep = separation(res, safety)

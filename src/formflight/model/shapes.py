@@ -57,9 +57,10 @@ def shape_offsets(shape: str, n: int, spacing: float = 1.0, *, layers: int = 1, 
         ``"line"`` (abreast: left, right, left, ... of the leader), ``"column"`` (astern),
         ``"wedge"`` (a V opening backward at 45 degrees either side, the leader at its point),
         ``"diamond"`` (the square lattice turned 45 degrees, behind and beside the leader: nested
-        diamonds), ``"ring"`` (the others on a circle around the leader, neighbours ``spacing``
-        apart, at least ``spacing`` from it), ``"grid"`` (the square lattice behind and beside the
-        leader, nearest first) or ``"offsets"`` (``offsets`` as given, the leader's first).
+        diamonds), ``"ring"`` (the others on a circle around the leader, the first straight behind
+        it: radius ``spacing`` up to seven vehicles, above that neighbours ``spacing`` apart),
+        ``"grid"`` (the square lattice behind and beside the leader, nearest first) or ``"offsets"``
+        (``offsets`` as given, the leader's first).
     n : int
         Vehicles, the leader included. With ``layers`` > 1, per layer.
     spacing : float
@@ -86,7 +87,10 @@ def shape_offsets(shape: str, n: int, spacing: float = 1.0, *, layers: int = 1, 
     if shape == "offsets":
         if offsets is None:
             raise ConfigError("formation.offsets", None, "a list of [x, y] or [x, y, z] offsets, the leader's [0, 0] first")
-        pts = np.asarray(offsets, dtype=float)
+        try:
+            pts = np.asarray(offsets, dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigError("formation.offsets", offsets, f"{n} offsets [x, y] or [x, y, z] of numbers") from None
         if pts.ndim != 2 or pts.shape[1] not in (2, 3) or pts.shape[0] != n or not np.isfinite(pts).all():
             raise ConfigError("formation.offsets", offsets, f"{n} finite offsets [x, y] or [x, y, z], one a vehicle")
         if pts.shape[1] == 2:
@@ -166,8 +170,9 @@ def formation_tables(leader: dict, formation: dict) -> list[dict]:
     one table a follower, copied from ``formation.follower`` (any vehicle keys but ``name``,
     ``position`` and ``follower``), named ``f1``, ``f2``, ... and started in its place: the leader's
     initial position plus its offset turned by the leader's initial heading. ``formation.gains``, where
-    given, are every follower's formation-law gains (``follower.gains``)."""
-    known = ("shape", "count", "spacing", "topology", "layers", "layer_spacing", "offsets", "gains", "follower")
+    given, are every follower's formation-law gains (``follower.gains``), ``formation.link`` its link
+    (``follower.link``); each follower starts with the leader's initial heading unless its table says."""
+    known = ("shape", "count", "spacing", "topology", "layers", "layer_spacing", "offsets", "gains", "link", "follower")
     extra = set(formation) - set(known)
     if extra:
         key = sorted(extra)[0]
@@ -180,22 +185,27 @@ def formation_tables(leader: dict, formation: dict) -> list[dict]:
                          layers=formation.get("layers", 1), layer_spacing=formation.get("layer_spacing"),
                          offsets=formation.get("offsets"))
     links = leader_graph(offs, formation.get("topology", "tree"))
+    if not isinstance(formation.get("follower", {}), dict):
+        raise ConfigError("formation.follower", formation["follower"], "a table of vehicle keys")
     template = dict(formation.get("follower", {}))
     for key in ("name", "position", "follower"):
         if key in template:
             raise ConfigError(f"formation.follower.{key}", template[key], "no such key: each follower's name, "
                               "position and place come from the shape")
-    names = [leader.get("name", "leader")] + [f"f{i}" for i in range(1, len(offs))]
+    lead_name = leader.get("name", "leader")
+    names = [lead_name] + [f"f{i}" if f"f{i}" != lead_name else f"f{i}_" for i in range(1, len(offs))]
     p0 = np.asarray(leader.get("position", [0.0, 0.0, 0.0]), dtype=float)
     psi0 = float(leader.get("attitude", [0.0, 0.0, 0.0])[2])
     c, s = math.cos(psi0), math.sin(psi0)
     tables = [leader]
     for link in links:
         o = offs[link.follower]
-        t = {**template, "name": names[link.follower],
+        t = {"attitude": [0.0, 0.0, psi0], **template, "name": names[link.follower],  # the leader's heading
              "position": [float(p0[0] + c * o[0] - s * o[1]), float(p0[1] + s * o[0] + c * o[1]), float(p0[2] + o[2])],
              "follower": {"leader": names[link.leader], "lam_x": link.lam_x, "lam_y": link.lam_y, "dz": link.dz}}
         if "gains" in formation:
             t["follower"]["gains"] = formation["gains"]
+        if "link" in formation:
+            t["follower"]["link"] = formation["link"]
         tables.append(t)
     return tables

@@ -248,6 +248,7 @@ FORMATION = Table({
     "layer_spacing": Num(None, "height between layers (default: spacing)", "m", lo=0, lo_open=True),
     "offsets": Raw("shape = 'offsets': [x, y] or [x, y, z] of each vehicle, the leader's [0, 0] first", "list"),
     "gains": _follower.fields["gains"],
+    "link": _follower.fields["link"],
     "follower": Raw("every follower's vehicle keys (as [[vehicle]], without name, position and follower)", "table",
                     {}),
 }, "vehicles placed in a shape behind the file's one [[vehicle]], its leader")
@@ -351,17 +352,30 @@ def apply_override(raw: dict[str, Any], key: str, value: Any) -> None:
 def load(name_or_path: str, overrides: dict[str, Any] | None = None) -> ScenarioFile:
     """Load, override, validate and build a scenario file."""
     path = locate(name_or_path)
-    raw = read_toml(path)
-    for k, v in (overrides or {}).items():
-        apply_override(raw, k, v)
+    raw = apply_overrides(read_toml(path), overrides or {})
     return build(raw, source=str(path))
+
+
+def apply_overrides(raw: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """``raw`` with each ``--set`` override applied (:func:`apply_override`); a key of a vehicle that a
+    ``[formation]`` places (``vehicle.f3.follower.link.loss``) expands the formation first, so that its
+    followers can be addressed. Returns the table (expanded where that was needed)."""
+    for k, v in overrides.items():
+        try:
+            apply_override(raw, k, v)
+        except ConfigError:
+            if "formation" not in raw or not k.startswith("vehicle."):
+                raise
+            raw = expand_formation(raw)  # the followers exist once placed
+            apply_override(raw, k, v)
+    return raw
 
 
 def build(raw: dict[str, Any], source: str = "") -> ScenarioFile:
     """Validate a raw scenario table (as read from TOML) and build its objects (a ``[formation]`` table
-    first expanded into its vehicles: :func:`expand_formation`)."""
-    raw = expand_formation(raw)
-    return objects(SCHEMA.check("", copy.deepcopy(raw)), raw, source)
+    first expanded into its vehicles: :func:`expand_formation`; the ScenarioFile keeps the table as given,
+    so that an override of ``formation.count`` places the vehicles again)."""
+    return objects(SCHEMA.check("", copy.deepcopy(expand_formation(raw))), raw, source)
 
 
 def expand_formation(raw: dict[str, Any]) -> dict[str, Any]:
@@ -381,8 +395,9 @@ def expand_formation(raw: dict[str, Any]) -> dict[str, Any]:
         raise ConfigError("vehicle", f"{len(vehicles) if isinstance(vehicles, list) else vehicles} tables",
                           "exactly one [[vehicle]] with [formation]: the formation's leader")
     form = FORMATION.check("formation", copy.deepcopy(form))
-    if "gains" not in raw["formation"]:
-        del form["gains"]
+    for key in ("gains", "link"):  # given or not at all (each follower's own defaults)
+        if key not in raw["formation"]:
+            del form[key]
     form = {k: v for k, v in form.items() if v is not None}
     out = {k: v for k, v in raw.items() if k != "formation"}
     out["vehicle"] = formation_tables(copy.deepcopy(vehicles[0]), form)

@@ -138,6 +138,12 @@ def parse_vary(text: str) -> Vary:
     return Vary(key, kind, nums)
 
 
+def run_seed(seed: int, k: int) -> int:
+    """Run k's scenario seed (its sensors' noise, its turbulence, its links' losses): from
+    ``SeedSequence([seed, k, 1])``, a stream apart from its draws'."""
+    return int(np.random.SeedSequence([seed, k, 1]).generate_state(1, dtype=np.uint32)[0])
+
+
 def draws(varies: Sequence[Vary], seed: int, k: int) -> dict[str, Any]:
     """Run k's values of the varied keys (module docstring: its own stream from ``[seed, k]``)."""
     rng = np.random.default_rng(np.random.SeedSequence([seed, k]))
@@ -158,8 +164,8 @@ class SweepSpec:
 
     def to_json(self) -> dict:
         return {"scenario": self.scenario, "runs": self.runs, "seed": self.seed,
-                "vary": [v.text for v in self.varies], "law": self.law, "bound": self.bound,
-                "set": [[k, v] for k, v in self.overrides]}
+                "vary": [{"key": v.key, "kind": v.kind, "args": list(v.args), "text": v.text} for v in self.varies],
+                "law": self.law, "bound": self.bound, "set": [[k, v] for k, v in self.overrides]}
 
     def same_sweep(self, other: dict) -> bool:
         """Whether a folder's ``sweep.json`` is this sweep's (its run count may differ: a sweep grows)."""
@@ -183,12 +189,12 @@ def scenario_of(spec: SweepSpec, sf: files.ScenarioFile, k: int):
     from .experiment import with_kind
 
     values = draws(spec.varies, spec.seed, k)
-    raw = copy.deepcopy(sf.raw)
-    for key, val in values.items():
-        try:
-            files.apply_override(raw, key, val)
-        except ConfigError as err:
-            raise ConfigError(f"--vary {key}", val, str(err)) from None
+    if "seed" not in values:  # each run its own noise, wind and link losses: a seed of its own from [seed, k]
+        values = {**values, "seed": run_seed(spec.seed, k)}
+    try:
+        raw = files.apply_overrides(copy.deepcopy(sf.raw), values)
+    except ConfigError as err:
+        raise ConfigError("--vary", values, str(err)) from None
     s = files.build(raw, sf.source).scenario
     if spec.law is not None and spec.law != s.vehicles[0].controller.kind.value:
         s = with_kind(s, spec.law)
@@ -196,7 +202,7 @@ def scenario_of(spec: SweepSpec, sf: files.ScenarioFile, k: int):
 
 
 def _row(k: int, values: dict, res, bound: float) -> dict[str, Any]:
-    row: dict[str, Any] = {"run": k, **{f"vary.{key}": v for key, v in values.items()},
+    row: dict[str, Any] = {"run": k, "seed": res.seed, **{f"vary.{key}": v for key, v in values.items() if key != "seed"},
                            "status": res.status, "diverged_at": res.diverged_at}
     ok = res.ok
     for v, s in res.summary.items():
@@ -232,8 +238,11 @@ def run_batch(spec_json: dict, indices: Sequence[int], threads: int | None = Non
 
 
 def spec_from_json(d: dict) -> SweepSpec:
-    return SweepSpec(d["scenario"], int(d["runs"]), int(d["seed"]), tuple(parse_vary(v) for v in d["vary"]),
-                     d.get("law"), float(d.get("bound", 0.1)), tuple((k, v) for k, v in d.get("set", [])))
+    """The :class:`SweepSpec` of :meth:`SweepSpec.to_json` (the drawn values' types kept: a choice of
+    ``true`` stays a boolean, of ``"a,b"`` one string)."""
+    varies = tuple(Vary(v["key"], v["kind"], tuple(v["args"])) for v in d["vary"])
+    return SweepSpec(d["scenario"], int(d["runs"]), int(d["seed"]), varies, d.get("law"), float(d.get("bound", 0.1)),
+                     tuple((k, v) for k, v in d.get("set", [])))
 
 
 def _read_parts(parts: Path) -> list[dict[str, Any]]:
@@ -336,12 +345,12 @@ def summarise(spec: SweepSpec, rows: list[dict[str, Any]]) -> dict:
     """Success rate, percentiles of convergence time and steady error (first vehicle, and the worst vehicle
     of each run), and the worst runs by their parameters."""
     n = len(rows)
-    vehicles = sorted({c.rsplit(".", 1)[0] for r in rows[:1] for c in r if c.endswith(".steady_max")})
-    def col(name):
-        return np.array([r[name] for r in rows], dtype=float)
-    worst_steady = np.nanmax(np.column_stack([col(f"{v}.steady_max") for v in vehicles]), axis=1) if vehicles else np.array([])
-    conv_all = np.column_stack([col(f"{v}.convergence_time") for v in vehicles]) if vehicles else np.zeros((n, 0))
-    worst_conv = np.where(np.isnan(conv_all).any(axis=1), np.nan, conv_all.max(axis=1)) if vehicles else np.array([])
+    vehicles = sorted({c.rsplit(".", 1)[0] for r in rows for c in r if c.endswith(".steady_max")})
+
+    steady = [[r[f"{v}.steady_max"] for v in vehicles if f"{v}.steady_max" in r] for r in rows]
+    worst_steady = np.array([math.nan if not c or any(math.isnan(x) for x in c) else max(c) for c in steady])
+    conv = [[r[f"{v}.convergence_time"] for v in vehicles if f"{v}.convergence_time" in r] for r in rows]
+    worst_conv = np.array([math.nan if not c or any(math.isnan(x) for x in c) else max(c) for c in conv])  # nan: never
 
     def pct(a):
         a = a[np.isfinite(a)]
@@ -370,7 +379,8 @@ def write_outputs(spec: SweepSpec, rows: list[dict[str, Any]], out: Path) -> dic
         with atomic_path(out / "rows.json") as tmp:
             tmp.write_text(json.dumps(rows))
     else:
-        table = pa.Table.from_pylist(rows)
+        columns = list(dict.fromkeys(c for r in rows for c in r))  # every run's columns (a varied formation size)
+        table = pa.Table.from_pylist([{c: r.get(c) for c in columns} for r in rows])
         with atomic_path(out / "rows.parquet") as tmp:
             pq.write_table(table, tmp)
     with atomic_path(out / "summary.json") as tmp:
@@ -388,7 +398,7 @@ def write_outputs(spec: SweepSpec, rows: list[dict[str, Any]], out: Path) -> dic
 def summary_markdown(s: dict) -> str:
     sw = s["sweep"]
     lines = [f"# Sweep of {sw['scenario']}: {s['runs']} runs, seed {sw['seed']}", "",
-             "Varied: " + ", ".join(f"`{v}`" for v in sw["vary"]) + (f"; law {sw['law']}" if sw["law"] else ""), "",
+             "Varied: " + ", ".join(f"`{v['text']}`" for v in sw["vary"]) + (f"; law {sw['law']}" if sw["law"] else ""), "",
              f"- succeeded (no divergence, steady maximum error within {sw['bound']:g} m): {s['succeeded']} of "
              f"{s['runs']} ({s['success_rate']:.1%}); diverged: {s['diverged']}; never inside the band: "
              f"{s['never_converged']}", ""]
@@ -408,12 +418,12 @@ def _cdf_figure(rows, out: Path, spec: SweepSpec) -> None:
     from ..analysis.figures import _plt, save
 
     plt = _plt()
-    vehicles = sorted({c.rsplit(".", 1)[0] for c in rows[0] if c.endswith(".steady_max")})
+    vehicles = sorted({c.rsplit(".", 1)[0] for r in rows for c in r if c.endswith(".steady_max")})
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     for ax, (suffix, label) in zip(axes, ((".convergence_time", "convergence time (s)"),
                                           (".steady_max", "steady maximum error (m)"))):
         for v in vehicles:
-            a = np.sort(np.array([r[v + suffix] for r in rows], dtype=float))
+            a = np.sort(np.array([r.get(v + suffix, math.nan) for r in rows], dtype=float))
             a = a[np.isfinite(a)]
             if a.size:
                 ax.step(a, np.arange(1, a.size + 1) / len(rows), where="post", label=v)
