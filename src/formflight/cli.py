@@ -336,7 +336,7 @@ def run(scenario: str, out: Path, dt, t_final, sets, rule, no_figures: bool, fig
     for label, r in study.results.items():
         if not r.ok:
             click.echo(f"  {label}: {r.message}", err=True)
-    _report_separation(target / "metrics.json" if (target / "metrics.json").exists() else out / "metrics.json")
+    _report_separation(target / "metrics.json")
     if bad:
         sys.exit(1)
 

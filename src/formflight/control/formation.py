@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from ..core.errors import ConfigError
 from ..core.jit import jit
-from ..core.validation import finite, nonnegative, vector
+from ..core.validation import finite, nonnegative, vector, whole_periods
 from ..model.signed_powers import sign_band, st_term
 
 
@@ -103,11 +103,7 @@ class Link:
 
     def latency_updates(self, control_period: float) -> int:
         """The latency in control periods; a ConfigError unless it is a whole number of them."""
-        n = self.latency / control_period
-        if abs(n - round(n)) > 1e-6 * max(1.0, n):
-            raise ConfigError("follower.link.latency", self.latency, f"a whole number of control periods of "
-                              f"{control_period:g} s")
-        return int(round(n))
+        return whole_periods("follower.link.latency", self.latency, control_period)
 
 
 @dataclass(frozen=True)

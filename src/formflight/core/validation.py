@@ -53,6 +53,15 @@ def vector(field: str, value: float | Sequence[float], n: int, *, kind: str = "p
     return tuple(check(f"{field}[{i}]", v) for i, v in enumerate(seq))
 
 
+def whole_periods(field: str, value: float, period: float) -> int:
+    """``value`` (s) as a whole number of ``period``s; a ConfigError naming ``field`` otherwise (to 1e-6 of
+    a period: a delay of 0.02 s at 2 ms is 10 periods, whatever the round-off of 0.02 / 0.002)."""
+    n = value / period
+    if abs(n - round(n)) > 1e-6 * max(1.0, n):
+        raise ConfigError(field, value, f"a whole number of control periods of {period:g} s")
+    return int(round(n))
+
+
 def odd_int(field: str, value: object) -> int:
     """Return ``value`` as int, or raise unless it is a positive odd integer."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) <= 0 or int(value) % 2 == 0:

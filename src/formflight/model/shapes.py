@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import ConfigError, closest
-from ..core.validation import finite, positive
+from ..core.validation import positive
 
 #: The shapes :func:`shape_offsets` places.
 SHAPES = ("line", "column", "wedge", "diamond", "ring", "grid", "offsets")
@@ -171,17 +171,10 @@ def formation_tables(leader: dict, formation: dict) -> list[dict]:
     ``position`` and ``follower``), named ``f1``, ``f2``, ... and started in its place: the leader's
     initial position plus its offset turned by the leader's initial heading. ``formation.gains``, where
     given, are every follower's formation-law gains (``follower.gains``), ``formation.link`` its link
-    (``follower.link``); each follower starts with the leader's initial heading unless its table says."""
-    known = ("shape", "count", "spacing", "topology", "layers", "layer_spacing", "offsets", "gains", "link", "follower")
-    extra = set(formation) - set(known)
-    if extra:
-        key = sorted(extra)[0]
-        raise ConfigError(f"formation.{key}", formation[key], f"a known key: {', '.join(known)}",
-                          closest(key, known))
-    shape = formation.get("shape")
-    if shape is None:
-        raise ConfigError("formation.shape", None, f"one of {list(SHAPES)}")
-    offs = shape_offsets(shape, formation.get("count", 1), finite("formation.spacing", formation.get("spacing", 1.0)),
+    (``follower.link``); each follower starts with the leader's initial heading unless its table says.
+    ``formation`` is checked by the scenario files' ``FORMATION`` schema first (its keys and their types);
+    the shape's own values are checked here, as :func:`shape_offsets` checks them."""
+    offs = shape_offsets(formation["shape"], formation["count"], formation.get("spacing", 1.0),
                          layers=formation.get("layers", 1), layer_spacing=formation.get("layer_spacing"),
                          offsets=formation.get("offsets"))
     links = leader_graph(offs, formation.get("topology", "tree"))

@@ -17,7 +17,7 @@ from ..control.formation import FollowerSpec
 from ..control.gains import ControllerConfig
 from ..control.registry import RegisteredLaw
 from ..core.errors import ConfigError, closest
-from ..core.validation import finite, nonnegative, positive, vector3
+from ..core.validation import finite, nonnegative, positive, vector3, whole_periods
 from ..model.disturbances import NONE, Disturbance, per_channel
 from ..model.faults import RotorFault
 from ..model.params import PAPER, Limits, VehicleParams
@@ -200,11 +200,7 @@ class Sensors:
 
     def delay_updates(self, control_period: float) -> int:
         """The delay in control periods (an error unless it is a whole number of them)."""
-        n = self.delay / control_period
-        if abs(n - round(n)) > 1e-6 * max(1.0, n):
-            raise ConfigError("sensors.delay", self.delay, f"a whole number of control periods of "
-                              f"{control_period:g} s")
-        return int(round(n))
+        return whole_periods("sensors.delay", self.delay, control_period)
 
 
 @dataclass(frozen=True)

@@ -79,7 +79,6 @@ class Flight(NamedTuple):
     stuck_time: np.ndarray  # (V, 4) when each rotor sticks (inf: never)
     stuck_speed: np.ndarray  # (V, 4) at which speed (rad/s)
     eff: np.ndarray  # (4,) work: the effectiveness at a stage's time
-    calm: np.ndarray  # (3,) zeros: the wind where there is none
     psi_turns: np.ndarray  # (V,) work: whole turns added to each sensor's yaw
     psi_last: np.ndarray  # (V,) work: each vehicle's last unwrapped yaw
     link_leader: np.ndarray  # (F,) int: the vehicle whose state link k carries (row V + k of ctrl.x receives it)
@@ -453,15 +452,6 @@ def simulate_flight(scenario):
     rec_rotor = np.zeros((nv, 4, nrec))
     summ = np.zeros((nv, L.NM))
     summ[:, L.M_TOUT:L.M_TOUT + 3] = -1.0
-    flight = Flight(bodies, np.stack(rows), np.zeros((4, R.NF)), np.zeros(R.NF), np.zeros((nv, 4)),
-                    np.zeros((nv, 4)), np.zeros((nv, 3, 6)), noise, np.zeros((nv, int(delays.max()) + 1, 12)),
-                    delays + 1, np.zeros((nv, 12)), summ, np.zeros((nv, 5), dtype=np.int64), rec_state, rec_aux,
-                    rec_rotor, packed.dist[0], np.ascontiguousarray(packed.dsamp), packed.g[0, :, L.G_K1:L.G_K1 + 4].copy(),
-                    np.stack([limits_row(v.limits) for v in vehicles]), np.zeros((nv, 9)), np.zeros((nv, 10)),
-                    np.zeros((3, 3, 3)), wind, windy, *faults, np.ones(4), np.zeros(3), np.zeros(nv), np.zeros(nv),
-                    np.zeros(0, dtype=np.int64), np.zeros((0, 1, 12)), np.ones(0, dtype=np.int64),
-                    np.zeros((0, n_upd), dtype=np.uint8), np.zeros(R.NF), np.zeros(12), np.zeros(4),
-                    np.zeros((1, 3, 6)), np.zeros(3))
     settings = packed.ci.copy()
     linked = [i for i, v in enumerate(vehicles) if v.follower is not None and not v.follower.link.perfect]
     nl = len(linked)
@@ -470,9 +460,14 @@ def simulate_flight(scenario):
     for q, i in enumerate(linked):
         lost[q] = np.random.default_rng(seeds[2 * nv + i]).random(n_upd) < vehicles[i].follower.link.loss
         settings[i, L.I_LEADER] = nv + q  # its law reads what its link delivers
-    flight = flight._replace(link_leader=packed.ci[linked, L.I_LEADER].astype(np.int64),
-                             link_ring=np.zeros((nl, int(latency.max(initial=0)) + 1, 12)),
-                             link_length=latency + 1, link_lost=lost)
+    flight = Flight(bodies, np.stack(rows), np.zeros((4, R.NF)), np.zeros(R.NF), np.zeros((nv, 4)),
+                    np.zeros((nv, 4)), np.zeros((nv, 3, 6)), noise, np.zeros((nv, int(delays.max()) + 1, 12)),
+                    delays + 1, np.zeros((nv, 12)), summ, np.zeros((nv, 5), dtype=np.int64), rec_state, rec_aux,
+                    rec_rotor, packed.dist[0], np.ascontiguousarray(packed.dsamp), packed.g[0, :, L.G_K1:L.G_K1 + 4].copy(),
+                    np.stack([limits_row(v.limits) for v in vehicles]), np.zeros((nv, 9)), np.zeros((nv, 10)),
+                    np.zeros((3, 3, 3)), wind, windy, *faults, np.ones(4), np.zeros(nv), np.zeros(nv),
+                    packed.ci[linked, L.I_LEADER].astype(np.int64), np.zeros((nl, int(latency.max(initial=0)) + 1, 12)),
+                    latency + 1, lost, np.zeros(R.NF), np.zeros(12), np.zeros(4), np.zeros((1, 3, 6)), np.zeros(3))
     rows_x = np.vstack([packed.x0[0], np.zeros((nl, L.NS))])
     role = np.concatenate([np.full(nv, L.R_RUN, dtype=np.int64), np.full(nl, L.R_SKIP, dtype=np.int64)])
     ctrl = Stepwise(rows_x, np.zeros((nv + nl, L.NH)), np.zeros((nv + nl, L.NA)), np.zeros((nv + nl, L.NS)),

@@ -280,9 +280,9 @@ def run_sweep(spec: SweepSpec, out: Path, *, scheduler: str | None = None, worke
     out = Path(out)
     if spec.runs < 1:
         raise ConfigError("--runs", spec.runs, "at least 1 run")
-    _base(spec)  # the scenario and the law, checked before anything is written
+    sf = _base(spec)  # the scenario and the law, checked before anything is written
     for k in range(min(spec.runs, 2)):
-        scenario_of(spec, _base(spec), k)  # the draws' keys and values, checked too
+        scenario_of(spec, sf, k)  # the draws' keys and values, checked too
     parts = out / "parts"
     meta_path = out / SWEEP_FILE
     if meta_path.exists():
