@@ -70,6 +70,22 @@ def relative_rates(lam_x, lam_y, e_psi, v_lx, v_ly, w_l, v_fx, v_fy, w_f):
             w_f - w_l)
 
 
+@jit_inline
+def offset_blend(t, t0, duration):
+    """The share ``b`` of a shape change made by time t and its two rates: the quintic
+    ``b = 10 u^3 - 15 u^4 + 6 u^5`` of ``u = (t - t0) / duration`` on [0, 1] (0 before, 1 after), whose
+    rate and acceleration are zero at both ends, so the desired offsets
+    ``lam_d(t) = lam_A + (lam_B - lam_A) b`` move from one shape to the next without a jump in the
+    follower's reference velocity or acceleration. Returns ``(b, b', b'')``."""
+    if t <= t0:
+        return 0.0, 0.0, 0.0
+    if t >= t0 + duration:
+        return 1.0, 0.0, 0.0
+    u = (t - t0) / duration
+    return (u * u * u * (10.0 + u * (-15.0 + 6.0 * u)), 30.0 * u * u * (1.0 - u) * (1.0 - u) / duration,
+            60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (duration * duration))
+
+
 def formation_drift(lam_x: float, lam_y: float, v_lx: float, v_ly: float, w_l: float) -> np.ndarray:
     """F_m of (11) as an array (:func:`formation_drift_terms`, evaluated in Python)."""
     return np.array(formation_drift_terms.__wrapped__(lam_x, lam_y, v_lx, v_ly, w_l))

@@ -48,7 +48,7 @@ def _nearest_first(points: np.ndarray, n: int) -> np.ndarray:
 
 
 def shape_offsets(shape: str, n: int, spacing: float = 1.0, *, layers: int = 1, layer_spacing: float | None = None,
-                  offsets=None) -> np.ndarray:
+                  offsets=None, field: str = "formation") -> np.ndarray:
     """Positions of ``n`` vehicles in a shape, on the leader's body axes (x forward, y left, z up).
 
     Parameters
@@ -70,6 +70,8 @@ def shape_offsets(shape: str, n: int, spacing: float = 1.0, *, layers: int = 1, 
         ``spacing``); the leader is vehicle 0 of the lowest layer.
     offsets : array (n, 2) or (n, 3)
         The ``"offsets"`` shape's positions (z 0 where not given); the first must be the origin.
+    field : str
+        The table the errors name (``formation``, or ``formation.change`` for a shape change's).
 
     Returns
     -------
@@ -77,30 +79,30 @@ def shape_offsets(shape: str, n: int, spacing: float = 1.0, *, layers: int = 1, 
         The leader first, at the origin.
     """
     if shape not in SHAPES:
-        raise ConfigError("formation.shape", shape, f"one of {list(SHAPES)}", closest(str(shape), SHAPES))
+        raise ConfigError(f"{field}.shape", shape, f"one of {list(SHAPES)}", closest(str(shape), SHAPES))
     n = _check_count(n)
-    d = positive("formation.spacing", spacing)
+    d = positive(f"{field}.spacing", spacing)
     if isinstance(layers, bool) or not isinstance(layers, (int, np.integer)) or layers < 1:
-        raise ConfigError("formation.layers", layers, "a whole number of layers, at least 1")
-    dz = d if layer_spacing is None else positive("formation.layer_spacing", layer_spacing)
+        raise ConfigError(f"{field}.layers", layers, "a whole number of layers, at least 1")
+    dz = d if layer_spacing is None else positive(f"{field}.layer_spacing", layer_spacing)
     k = np.arange(1, n)
     if shape == "offsets":
         if offsets is None:
-            raise ConfigError("formation.offsets", None, "a list of [x, y] or [x, y, z] offsets, the leader's [0, 0] first")
+            raise ConfigError(f"{field}.offsets", None, "a list of [x, y] or [x, y, z] offsets, the leader's [0, 0] first")
         try:
             pts = np.asarray(offsets, dtype=float)
         except (TypeError, ValueError):
-            raise ConfigError("formation.offsets", offsets, f"{n} offsets [x, y] or [x, y, z] of numbers") from None
+            raise ConfigError(f"{field}.offsets", offsets, f"{n} offsets [x, y] or [x, y, z] of numbers") from None
         if pts.ndim != 2 or pts.shape[1] not in (2, 3) or pts.shape[0] != n or not np.isfinite(pts).all():
-            raise ConfigError("formation.offsets", offsets, f"{n} finite offsets [x, y] or [x, y, z], one a vehicle")
+            raise ConfigError(f"{field}.offsets", offsets, f"{n} finite offsets [x, y] or [x, y, z], one a vehicle")
         if pts.shape[1] == 2:
             pts = np.column_stack([pts, np.zeros(n)])
         if np.any(pts[0] != 0.0):
-            raise ConfigError("formation.offsets", offsets, "the leader's offset, the first, at [0, 0, 0]")
+            raise ConfigError(f"{field}.offsets", offsets, "the leader's offset, the first, at [0, 0, 0]")
         base = pts
     else:
         if offsets is not None:
-            raise ConfigError("formation.offsets", offsets, "only with shape = 'offsets'")
+            raise ConfigError(f"{field}.offsets", offsets, "only with shape = 'offsets'")
         if shape == "line":
             planar = np.column_stack([np.zeros(n - 1), np.where(k % 2 == 1, 1.0, -1.0) * ((k + 1) // 2) * d])
         elif shape == "column":
@@ -161,7 +163,7 @@ def leader_graph(offsets, topology: str = "tree") -> list[Place]:
         else:
             dist = np.linalg.norm(o[:i] - o[i], axis=1)
             j = int(np.argmin(np.round(dist, 9)))  # ties: the one nearest the leader in the order
-        links.append(Place(i, j, float(o[j, 0] - o[i, 0]), float(o[j, 1] - o[i, 1]), float(o[i, 2])))
+        links.append(Place(i, j, float(o[j, 0] - o[i, 0]), float(o[j, 1] - o[i, 1]), float(o[i, 2] - o[j, 2])))
     return links
 
 
@@ -178,6 +180,16 @@ def formation_tables(leader: dict, formation: dict) -> list[dict]:
                          layers=formation.get("layers", 1), layer_spacing=formation.get("layer_spacing"),
                          offsets=formation.get("offsets"))
     links = leader_graph(offs, formation.get("topology", "tree"))
+    change = formation.get("change")
+    if change is not None:  # the same vehicles, each to its slot of the new shape: who follows whom stays
+        new = shape_offsets(change.get("shape", formation["shape"]), formation["count"],
+                            change.get("spacing", formation.get("spacing", 1.0)),
+                            layers=formation.get("layers", 1),
+                            layer_spacing=change.get("layer_spacing", formation.get("layer_spacing")),
+                            offsets=change.get("offsets"), field="formation.change")
+        if len(new) != len(offs):
+            raise ConfigError("formation.change.offsets", f"{len(new)} vehicles", f"{len(offs)}: as many as the "
+                              "formation has")
     if not isinstance(formation.get("follower", {}), dict):
         raise ConfigError("formation.follower", formation["follower"], "a table of vehicle keys")
     template = dict(formation.get("follower", {}))
@@ -196,9 +208,13 @@ def formation_tables(leader: dict, formation: dict) -> list[dict]:
         t = {"attitude": [0.0, 0.0, psi0], **template, "name": names[link.follower],  # the leader's heading
              "position": [float(p0[0] + c * o[0] - s * o[1]), float(p0[1] + s * o[0] + c * o[1]), float(p0[2] + o[2])],
              "follower": {"leader": names[link.leader], "lam_x": link.lam_x, "lam_y": link.lam_y, "dz": link.dz}}
-        if "gains" in formation:
-            t["follower"]["gains"] = formation["gains"]
-        if "link" in formation:
-            t["follower"]["link"] = formation["link"]
+        if change is not None:
+            a, b = new[link.leader], new[link.follower]
+            t["follower"]["change"] = {"at": change["at"], "duration": change["duration"],
+                                       "lam_x": float(a[0] - b[0]), "lam_y": float(a[1] - b[1]),
+                                       "dz": float(b[2] - a[2])}
+        for key in ("gains", "link", "law", "altitude"):
+            if key in formation:
+                t["follower"][key] = formation[key]
         tables.append(t)
     return tables

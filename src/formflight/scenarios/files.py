@@ -17,7 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..control.formation import FollowerSpec, FormationGains, Link
+from ..control.formation import ALTITUDE_MODES, FORMATION_LAWS, FollowerSpec, FormationGains, Link, ShapeChange
 from ..control.gains import (
     Bands,
     ControllerConfig,
@@ -138,14 +138,30 @@ _follower = Table({
     "leader": Str(REQUIRED, "name of the vehicle it follows"),
     "lam_x": Num(REQUIRED, "desired lambda_x (7)", "m"), "lam_y": Num(REQUIRED, "desired lambda_y (7)", "m"),
     "psi_rel": Num(0.0, "desired psi_F - psi_L", "rad"),
-    "dz": Num(0.0, "altitude offset above the formation root's reference", "m"),
+    "dz": Num(0.0, "desired height above its leader (offsets add down a chain)", "m"),
     "link": Table({"latency": Num(0.0, "age of the leader's state on arrival (whole control periods)", "s", lo=0),
                    "loss": Num(0.0, "probability that a control period's packet is lost (the last one kept)",
                                lo=0, hi=1, hi_open=True)},
                   "what the follower receives of its leader's state (rigid-body plant; default: all, at once)"),
     "gains": Table({"c_m": Vec(3, 1.0, lo=0, lo_open=True), "k_m1": Vec(3, 2.0, lo=0, lo_open=True),
                     "k_m2": Vec(3, 0.1, lo=0, lo_open=True), "k_m3": Vec(3, 0.01, lo=0, lo_open=True),
-                    "band": Num(0.0, "band on s_m (0: as written)", lo=0)}, "formation law (54)-(55)"),
+                    "band": Num(0.0, "band on s_m (0: as written)", lo=0),
+                    "c_z": Num(1.0, "c_m of the altitude channel", lo=0, lo_open=True),
+                    "k_z1": Num(2.0, "k_m1 of the altitude channel", lo=0, lo_open=True),
+                    "k_z2": Num(0.1, "k_m2 of the altitude channel", lo=0, lo_open=True),
+                    "k_z3": Num(0.01, "k_m3 of the altitude channel", lo=0, lo_open=True)},
+                   "formation law (54)-(55) (consensus: c_m and c_z are its gains)"),
+    "altitude": Str("reference", "altitude from the root's z_d plus the offsets, or from the formation law on lam_z",
+                    ALTITUDE_MODES),
+    "law": Str("leader-follower", "the paper's law on its leader, or consensus over its neighbours", FORMATION_LAWS),
+    "neighbours": StrList([], "consensus: the vehicles it listens to (default: its leader and its followers)"),
+    "change": Table({"at": Num(REQUIRED, "start of the move", "s", lo=0),
+                     "duration": Num(REQUIRED, "its length", "s", lo=0, lo_open=True),
+                     "lam_x": Num(REQUIRED, "desired lambda_x after it", "m"),
+                     "lam_y": Num(REQUIRED, "desired lambda_y after it", "m"),
+                     "dz": Num(0.0, "desired height above its leader after it", "m")},
+                    "a move to a new place (a shape change; every change of a scenario shares at and duration)",
+                    default=None),
 }, "the vehicle's place in a formation", default=None)
 
 _limits = Table({
@@ -249,6 +265,18 @@ FORMATION = Table({
     "offsets": Raw("shape = 'offsets': [x, y] or [x, y, z] of each vehicle, the leader's [0, 0] first", "list"),
     "gains": _follower.fields["gains"],
     "link": _follower.fields["link"],
+    "law": Str("leader-follower", "every follower's formation law: the paper's on its leader, or consensus over "
+               "its leader and followers", FORMATION_LAWS),
+    "altitude": Str("reference", "every follower's altitude: the root's z_d plus the offsets, or the formation "
+                    "law on lam_z", ALTITUDE_MODES),
+    "change": Table({"at": Num(REQUIRED, "start of the change", "s", lo=0),
+                     "duration": Num(REQUIRED, "its length", "s", lo=0, lo_open=True),
+                     "shape": Str(None, "the new shape (default: the same)", SHAPES),
+                     "spacing": Num(None, "its spacing (default: the same)", "m", lo=0, lo_open=True),
+                     "layer_spacing": Num(None, "its layer spacing (default: the same)", "m", lo=0, lo_open=True),
+                     "offsets": Raw("shape = 'offsets': the new offsets", "list")},
+                    "a change to another shape: vehicle k moves to place k of it, its desired offsets along a "
+                    "quintic (who follows whom stays)", default=None),
     "follower": Raw("every follower's vehicle keys (as [[vehicle]], without name, position and follower)", "table",
                     {}),
 }, "vehicles placed in a shape behind the file's one [[vehicle]], its leader")
@@ -395,10 +423,12 @@ def expand_formation(raw: dict[str, Any]) -> dict[str, Any]:
         raise ConfigError("vehicle", f"{len(vehicles) if isinstance(vehicles, list) else vehicles} tables",
                           "exactly one [[vehicle]] with [formation]: the formation's leader")
     form = FORMATION.check("formation", copy.deepcopy(form))
-    for key in ("gains", "link"):  # given or not at all (each follower's own defaults)
+    for key in ("gains", "link", "law", "altitude"):  # given or not at all (each follower's own defaults)
         if key not in raw["formation"]:
             del form[key]
     form = {k: v for k, v in form.items() if v is not None}
+    if "change" in form:
+        form["change"] = {k: v for k, v in form["change"].items() if v is not None}
     out = {k: v for k, v in raw.items() if k != "formation"}
     out["vehicle"] = formation_tables(copy.deepcopy(vehicles[0]), form)
     return out
@@ -592,9 +622,13 @@ def _build_vehicle(path: str, v: dict[str, Any]) -> VehicleSpec:
         f = v["follower"]
         fg = f["gains"]
         gains = _wrap(f"{path}.follower.gains", lambda: FormationGains(fg["c_m"], fg["k_m1"], fg["k_m2"], fg["k_m3"],
-                                                                       fg["band"]))
+                                                                       fg["band"], fg["c_z"], fg["k_z1"], fg["k_z2"],
+                                                                       fg["k_z3"]))
         link = _wrap(f"{path}.follower.link", lambda: Link(f["link"]["latency"], f["link"]["loss"]))
-        follower = FollowerSpec(f["leader"], f["lam_x"], f["lam_y"], f["psi_rel"], f["dz"], gains, link)
+        change = None if f["change"] is None else _wrap(f"{path}.follower.change", lambda: ShapeChange(**f["change"]))
+        follower = _wrap(f"{path}.follower", lambda: FollowerSpec(
+            f["leader"], f["lam_x"], f["lam_y"], f["psi_rel"], f["dz"], gains, link, f["altitude"], f["law"],
+            tuple(f["neighbours"]), change))
     tilt = _wrap(f"{path}.limits", lambda: math.radians(finite("tilt_max_deg", lim["tilt_max_deg"])))
     limits = _wrap(f"{path}.limits", lambda: Limits(tilt, lim["uz_floor"], lim["thrust_min"], lim["thrust_max"],
                                                     lim["roll_pitch_input_max"], lim["yaw_torque_max"],

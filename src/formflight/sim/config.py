@@ -23,6 +23,7 @@ from ..model.faults import RotorFault
 from ..model.params import PAPER, Limits, VehicleParams
 from ..model.trajectories import Reference
 from ..model.wind import Wind
+from .layout import MAX_NEIGHBOURS
 
 
 class Integrator(enum.StrEnum):
@@ -339,7 +340,22 @@ class Scenario:
                 if v.follower.leader == v.name:
                     raise ConfigError(f"vehicle.{v.name}.follower.leader", v.follower.leader,
                                       "another vehicle's name")
+                for n in v.follower.neighbours:
+                    if n not in names or n == v.name:
+                        raise ConfigError(f"vehicle.{v.name}.follower.neighbours", n,
+                                          f"another vehicle's name: one of {[m for m in names if m != v.name]}",
+                                          closest(n, names))
         self.roots()  # raises on cycles
+        for v, nbrs in zip(vs, self.neighbours()):
+            if len(nbrs) > MAX_NEIGHBOURS:
+                raise ConfigError(f"vehicle.{v.name}.follower.neighbours", [vs[j].name for j in nbrs],
+                                  f"at most {MAX_NEIGHBOURS} neighbours (name them: by default its leader and "
+                                  "its followers)")
+        changes = {(v.follower.change.at, v.follower.change.duration) for v in vs
+                   if v.follower is not None and v.follower.change is not None}
+        if len(changes) > 1:
+            raise ConfigError("vehicle.follower.change", sorted(changes), "one (at, duration) for every change of "
+                              "a scenario (the formation changes shape as one)")
 
     def index(self, name: str) -> int:
         names = [v.name for v in self.vehicles]
@@ -363,6 +379,48 @@ class Scenario:
             roots.append(self.index(cur.name))
             offsets.append(dz)
         return roots, offsets
+
+    def neighbours(self) -> list[list[int]]:
+        """For each vehicle, the indices of the vehicles a consensus follower listens to (its
+        ``neighbours``, else its leader and the vehicles that name it as their leader); empty for the
+        others."""
+        out = []
+        for v in self.vehicles:
+            f = v.follower
+            if f is None or f.law != "consensus":
+                out.append([])
+            elif f.neighbours:
+                out.append([self.index(n) for n in f.neighbours])
+            else:
+                out.append([self.index(f.leader)] + [j for j, w in enumerate(self.vehicles)
+                                                     if w.follower is not None and w.follower.leader == v.name])
+        return out
+
+    def change_window(self) -> tuple[float, float] | None:
+        """The (at, duration) every shape change of the scenario shares, or None for none."""
+        for v in self.vehicles:
+            if v.follower is not None and v.follower.change is not None:
+                return v.follower.change.at, v.follower.change.duration
+        return None
+
+    def slots(self, after: bool = False) -> np.ndarray:
+        """Each vehicle's slot, shape (V, 3): its place from its formation's root on the root's axes (x, y)
+        and its height above it, from the offsets of its chain (``o_F = o_L - (lam_x, lam_y)``,
+        ``z_F = z_L + dz``); ``after``: those after the shape change. A root's slot is 0."""
+        out = np.zeros((len(self.vehicles), 3))
+        done = [v.follower is None for v in self.vehicles]
+        for i in range(len(self.vehicles)):
+            chain = []
+            j = i
+            while not done[j]:  # up to a vehicle already placed (a root at the latest)
+                chain.append(j)
+                j = self.index(self.vehicles[j].follower.leader)  # type: ignore[union-attr]
+            for k in reversed(chain):
+                f = self.vehicles[k].follower
+                c = f.change if after and f.change is not None else f  # type: ignore[union-attr]
+                out[k] = out[self.index(f.leader)] + np.array([-c.lam_x, -c.lam_y, c.dz])  # type: ignore[union-attr]
+                done[k] = True
+        return out
 
     def replace(self, **changes: object) -> Scenario:
         return dataclasses.replace(self, **changes)

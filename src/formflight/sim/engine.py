@@ -114,7 +114,9 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     # a split run's threads are Python threads (the kernel releases the GIL): an explicit count is taken as given
     n_threads = _thread_count(threads)
     levels = formation_levels(packed.ci)
-    split = nb == 1 and n_threads > 1 and max(len(lv) for lv in levels) > 1
+    # consensus followers read neighbours of any level: one thread runs them all
+    consensus = bool(np.any(packed.ci[:, L.I_FLAW] == 1))
+    split = nb == 1 and n_threads > 1 and max(len(lv) for lv in levels) > 1 and not consensus
     use_lanes = _use_lanes(packed, lanes)  # (a split run has several vehicles: never on the lanes)
     done = None
     if split:

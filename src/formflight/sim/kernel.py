@@ -22,7 +22,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic, overload
 
 from ..control.filters import levant_rates, linear_filter_rates
-from ..control.formation import formation_integrator_rate, formation_law
+from ..control.formation import formation_channel, formation_integrator_rate, formation_law, slot_centre
 from ..control.laws import equivalent_control, integrator_rate_of_errors, law_term, saturate
 from ..core.jit import OPTIONS, jit, jit_inline, materialize
 from ..model.disturbances import disturbance_eval
@@ -35,7 +35,13 @@ from ..model.dynamics import (
     plant_acceleration,
     thrust_direction,
 )
-from ..model.formation import formation_drift_terms, relative_position, to_body_frame, to_inertial_frame
+from ..model.formation import (
+    formation_drift_terms,
+    offset_blend,
+    relative_position,
+    to_body_frame,
+    to_inertial_frame,
+)
 from ..model.observers import observer_rates
 from ..model.rotors import prioritized_inputs
 from ..model.trajectories import axis_eval
@@ -50,24 +56,52 @@ materialize()
 @jit_inline
 def fill_time_cache(t, hidx, inputs, dc, rc, role):
     """Everything that depends on time only, once per distinct time: disturbances ``dc`` (V, 6) and
-    trajectory references ``rc`` (V, NREF) (followers: only their altitude entries, from the
-    root's z_d plus offset); for the vehicles simulated in this call (``role``)."""
+    references ``rc`` (V, NREF) for the vehicles simulated in this call (``role``): a vehicle with a
+    trajectory, its reference; a follower, its desired offsets DES at t and their rates (before, during
+    and after a shape change, :func:`formflight.model.formation.offset_blend`) and its altitude entries,
+    the root's z_d plus its offset from the root."""
     ci = inputs.settings
     for i in range(ci.shape[0]):
         if role[i] != L.R_RUN:
             continue
         for j in range(6):
             dc[i, j] = true_disturbance(t, hidx, i, inputs.disturbance, inputs.sampled, j)
-        # one call site with a run-time axis: literal axes would compile one axis_eval each
         own = ci[i, L.I_LEADER] < 0
+        gi = inputs.gains[i]
+        dz = 0.0
+        dz1 = 0.0
+        dz2 = 0.0
+        changing = False
+        if own:
+            for a in range(4):
+                rc[i, L.REF_DES + a] = 0.0
+                rc[i, L.REF_DES_RATE + a] = 0.0
+        elif t > gi[L.G_CHANGE_AT]:
+            changing = True
+            b, b1, b2 = offset_blend(t, gi[L.G_CHANGE_AT], gi[L.G_CHANGE_FOR])
+            for a in range(4):
+                d = gi[L.G_DES_TO + a] - gi[L.G_DES + a]
+                rc[i, L.REF_DES + a] = gi[L.G_DES + a] + d * b
+                rc[i, L.REF_DES_RATE + a] = d * b1
+            dz = rc[i, L.REF_DES + 2]
+            dz1 = rc[i, L.REF_DES_RATE + 2]
+            dz2 = (gi[L.G_DES_TO + 2] - gi[L.G_DES + 2]) * b2
+        else:
+            for a in range(4):
+                rc[i, L.REF_DES + a] = gi[L.G_DES + a]
+                rc[i, L.REF_DES_RATE + a] = 0.0
+            dz = gi[L.G_DES + 2]
+        # one call site with a run-time axis: literal axes would compile one axis_eval each
         src = i if own else ci[i, L.I_ROOT]  # a follower: only the root's altitude, plus its offset
-        dz = 0.0 if own else inputs.gains[i, L.G_DZ]
         for a in range(4):
             if own or a == 2:
                 p, v, acc = axis_eval(inputs.reference, src, a, t)
                 # slots of value, rate and acceleration: (pos, vel, acc)[a] or psi and its rates
                 k, stride = (L.REF_POS + a, L.REF_VEL - L.REF_POS) if a < 3 else (L.REF_PSI, 1)
                 rc[i, k] = p + dz
+                if changing:
+                    v += dz1
+                    acc += dz2
                 rc[i, k + stride] = v
                 rc[i, k + 2 * stride] = acc
 
@@ -79,7 +113,8 @@ def reference_at(i, x, settings, held, rc, r):
     A vehicle without a leader follows its own trajectory (from the time cache ``rc``).
     A follower's horizontal reference is its reference pose (6) driven by the held u_m:
     the velocity is exact, the acceleration uses the formation output filter's rate;
-    its altitude is the root's z_d plus its offset.
+    its altitude is the root's z_d plus its offset, or (altitude channel on) its reference altitude
+    driven by the held w_z in the same way.
     """
     if settings[i, L.I_LEADER] < 0:
         for a in range(L.NREF):
@@ -96,12 +131,17 @@ def reference_at(i, x, settings, held, rc, r):
     dw = x[L.UMF + 2 * L.UMF_STRIDE + L.FILT_Y1]
     r[L.REF_POS] = x[L.POSE]
     r[L.REF_POS + 1] = x[L.POSE + 1]
-    r[L.REF_POS + 2] = rc[i, L.REF_POS + 2]
     r[L.REF_VEL], r[L.REF_VEL + 1] = to_inertial_frame(vx, vy, c, s)
-    r[L.REF_VEL + 2] = rc[i, L.REF_VEL + 2]
     r[L.REF_ACC] = c * dvx - s * dvy + w * (-s * vx - c * vy)
     r[L.REF_ACC + 1] = s * dvx + c * dvy + w * (c * vx - s * vy)
-    r[L.REF_ACC + 2] = rc[i, L.REF_ACC + 2]
+    if settings[i, L.I_ALT] == 1:  # the altitude channel's reference altitude, driven by the held w_z
+        r[L.REF_POS + 2] = x[L.ALT + L.ALT_ZR]
+        r[L.REF_VEL + 2] = held[i, L.H_WZ]
+        r[L.REF_ACC + 2] = x[L.ALT + L.ALT_Y1]
+    else:
+        r[L.REF_POS + 2] = rc[i, L.REF_POS + 2]
+        r[L.REF_VEL + 2] = rc[i, L.REF_VEL + 2]
+        r[L.REF_ACC + 2] = rc[i, L.REF_ACC + 2]
     r[L.REF_PSI] = psr
     r[L.REF_PSI_RATE] = w
     r[L.REF_PSI_ACC] = dw
@@ -121,16 +161,24 @@ def channel_errors(x, r, j):
 
 
 @jit
-def formation_errors(i, x, xl, g, out):
+def formation_errors(i, x, xl, ci, g, rc, out):
     """lam_x, lam_y, e_psi (7) and e_m (10) of follower i (state ``x``, its leader's ``xl``) into
-    ``out`` (fields ``FE_LAM``, ``FE_EM`` of :mod:`formflight.sim.layout`)."""
+    ``out`` (fields ``FE_LAM``, ``FE_EM`` of :mod:`formflight.sim.layout`), against the desired offsets of
+    the time cache ``rc``: a leader-follower follower's own, a consensus follower's slot's from its
+    leader's (``o_L - o_i``, the formation's axes being its leader's)."""
     lx, ly = relative_position(xl[L.PX], xl[L.PY], xl[L.PSI], x[L.POSE], x[L.POSE + 1])
     epsi = x[L.POSE + 2] - xl[L.PSI]
     out[L.FE_LAM] = lx
     out[L.FE_LAM + 1] = ly
     out[L.FE_LAM + 2] = epsi
-    out[L.FE_EM] = lx - g[i, L.G_LXD]
-    out[L.FE_EM + 1] = ly - g[i, L.G_LYD]
+    lxd = rc[i, L.REF_DES]
+    lyd = rc[i, L.REF_DES + 1]
+    if ci[i, L.I_FLAW] == 1:
+        lead = ci[i, L.I_LEADER]
+        lxd = rc[lead, L.REF_DES] - lxd
+        lyd = rc[lead, L.REF_DES + 1] - lyd
+    out[L.FE_EM] = lx - lxd
+    out[L.FE_EM + 1] = ly - lyd
     out[L.FE_EM + 2] = epsi - g[i, L.G_PSIRD]
 
 
@@ -232,23 +280,118 @@ def _channel_state_rates(law, kind, x, r, j, gi, dx):
 
 
 @jit_inline
-def follower_update(i, X, settings, g, hi, ai, wk):
-    """The formation law (54)-(55) of follower i: u_m into ``hi``, its signals into ``ai``."""
+def follower_update(i, X, settings, g, rc, hi, ai, wk):
+    """The formation law of follower i: leader-follower (54)-(55) or consensus
+    (:func:`consensus_update`), u_m into ``hi`` and its signals into ``ai``; then its altitude channel."""
     x = X[i]
     gi = g[i]
     fe = wk[L.WK_FORM:L.WK_FORM + L.NFE]
     xl = X[settings[i, L.I_LEADER]]
-    formation_errors(i, x, xl, g, fe)
-    vlx, vly = to_body_frame(xl[L.VX], xl[L.VY], math.cos(xl[L.PSI]), math.sin(xl[L.PSI]))
-    fm = wk[L.WK_FM:L.WK_FM + 3]
-    fm[0], fm[1], fm[2] = formation_drift_terms(fe[L.FE_LAM], fe[L.FE_LAM + 1], vlx, vly, xl[L.PSI_RATE])
-    formation_law(fe[L.FE_EM:L.FE_EM + 3], x[L.IEM:L.IEM + 3], x[L.ZM:L.ZM + 3], fm, fe[L.FE_LAM + 2], gi[L.G_CM:L.G_CM + 3],
-                  gi[L.G_KM1:L.G_KM1 + 3], gi[L.G_KM3:L.G_KM3 + 3], gi[L.G_BM], hi[L.H_UM:L.H_UM + 3],
-                  ai[L.A_SM:L.A_SM + 3])
+    formation_errors(i, x, xl, settings, g, rc, fe)
+    if settings[i, L.I_FLAW] == 1:
+        consensus_update(i, X, settings, gi, rc, hi, ai)
+    else:
+        vlx, vly = to_body_frame(xl[L.VX], xl[L.VY], math.cos(xl[L.PSI]), math.sin(xl[L.PSI]))
+        fm = wk[L.WK_FM:L.WK_FM + 3]
+        fm[0], fm[1], fm[2] = formation_drift_terms(fe[L.FE_LAM], fe[L.FE_LAM + 1], vlx, vly, xl[L.PSI_RATE])
+        # a moving desired offset: e_m' = F_m - lam_d' + G_m u_m
+        fm[0] -= rc[i, L.REF_DES_RATE]
+        fm[1] -= rc[i, L.REF_DES_RATE + 1]
+        formation_law(fe[L.FE_EM:L.FE_EM + 3], x[L.IEM:L.IEM + 3], x[L.ZM:L.ZM + 3], fm, fe[L.FE_LAM + 2],
+                      gi[L.G_CM:L.G_CM + 3], gi[L.G_KM1:L.G_KM1 + 3], gi[L.G_KM3:L.G_KM3 + 3], gi[L.G_BM],
+                      hi[L.H_UM:L.H_UM + 3], ai[L.A_SM:L.A_SM + 3])
+        if settings[i, L.I_ALT] == 1:
+            # the altitude channel, (54)-(55) on lam_z = z_L - z_r: lam_z' = z_L' - w_z, G = -1
+            ez = altitude_error(i, x, xl, rc)
+            r, sz = formation_channel(ez, x[L.ALT + L.ALT_IE], x[L.ALT + L.ALT_ZM],
+                                      xl[L.VZ] + rc[i, L.REF_DES_RATE + 3], gi[L.G_CZ], gi[L.G_KZ1], gi[L.G_KZ3],
+                                      gi[L.G_BM])
+            hi[L.H_WZ] = -r
+            ai[L.A_ALT] = xl[L.PZ] - x[L.ALT + L.ALT_ZR]
+            ai[L.A_ALT + 1] = ez
+            ai[L.A_ALT + 2] = sz
+            ai[L.A_ALT + 3] = -r
     for a in range(3):
         ai[L.A_LAM + a] = fe[L.FE_LAM + a]
         ai[L.A_EM + a] = fe[L.FE_EM + a]
         ai[L.A_UM + a] = hi[L.H_UM + a]
+
+
+@jit_inline
+def altitude_error(i, x, xl, rc):
+    """e_z of follower i's altitude channel: ``lam_z - lam_zd`` with ``lam_z = z_L - z_r`` and
+    ``lam_zd = -dz`` (its desired height above its leader, the fourth desired offset)."""
+    return xl[L.PZ] - x[L.ALT + L.ALT_ZR] + rc[i, L.REF_DES + 3]
+
+
+@jit_inline
+def consensus_update(i, X, ci, gi, rc, hi, ai):
+    """The consensus formation law of follower i over its neighbours N_i (``I_NBR``), n_i of them.
+
+    .. math::
+        w_i = \\frac{1}{n_i}\\sum_{j \\in N_i} [\\dot\\psi_j + c_\\psi(\\psi_j - \\psi_i)], \\quad
+        \\dot p_i = \\frac{1}{n_i}\\sum_{j \\in N_i} [\\dot\\xi_j + c(\\xi_j - \\xi_i)]
+        + \\frac{d}{dt}(R(\\psi_i) o_i), \\quad \\xi_j = p_j - R(\\psi_j) o_j
+
+    (:func:`formflight.control.formation.slot_centre`): each vehicle's estimate of the formation's centre,
+    from its slot o_j (the root's is 0); p_i, psi_i are follower i's reference pose, the neighbours' their
+    measured states. ``c = c_m[0], c_m[1]``, ``c_psi = c_m[2]``. The output u_m is p_i' on the reference
+    pose's axes and w_i; with the altitude channel on,
+    ``w_z = (1/n_i) sum_j [z_j' - oz_j' + c_z((z_j - oz_j) - (z_i - oz_i))] + oz_i'``.
+    The signals recorded as s_m are the mean disagreements ``(1/n_i) sum_j (xi_j - xi_i)`` and
+    ``(1/n_i) sum_j (psi_j - psi_i)``.
+    """
+    x = X[i]
+    psr = x[L.POSE + 2]
+    c = math.cos(psr)
+    s = math.sin(psr)
+    n = 0
+    sw = 0.0
+    dpsi = 0.0
+    for q in range(L.MAX_NEIGHBOURS):
+        j = ci[i, L.I_NBR + q]
+        if j < 0:
+            break
+        n += 1
+        dpsi += X[j, L.PSI] - psr
+        sw += X[j, L.PSI_RATE] + gi[L.G_CM + 2] * (X[j, L.PSI] - psr)
+    w = sw / n
+    xi_x, xi_y, _, _ = slot_centre(x[L.POSE], x[L.POSE + 1], 0.0, 0.0, 0.0, c, s, rc[i, L.REF_DES],
+                                   rc[i, L.REF_DES + 1], 0.0, 0.0)
+    zi = x[L.ALT + L.ALT_ZR] - rc[i, L.REF_DES + 2]
+    svx = 0.0
+    svy = 0.0
+    dx = 0.0
+    dy = 0.0
+    svz = 0.0
+    for q in range(n):
+        j = ci[i, L.I_NBR + q]
+        xj = X[j]
+        px, py, vx, vy = slot_centre(xj[L.PX], xj[L.PY], xj[L.VX], xj[L.VY], xj[L.PSI_RATE], math.cos(xj[L.PSI]),
+                                     math.sin(xj[L.PSI]), rc[j, L.REF_DES], rc[j, L.REF_DES + 1],
+                                     rc[j, L.REF_DES_RATE], rc[j, L.REF_DES_RATE + 1])
+        dx += px - xi_x
+        dy += py - xi_y
+        svx += vx + gi[L.G_CM] * (px - xi_x)
+        svy += vy + gi[L.G_CM + 1] * (py - xi_y)
+        svz += xj[L.VZ] - rc[j, L.REF_DES_RATE + 2] + gi[L.G_CZ] * (xj[L.PZ] - rc[j, L.REF_DES + 2] - zi)
+    # d/dt (R(psi_i) o_i) = w J R o_i + R o_i'
+    rox = c * rc[i, L.REF_DES] - s * rc[i, L.REF_DES + 1]
+    roy = s * rc[i, L.REF_DES] + c * rc[i, L.REF_DES + 1]
+    dox, doy = to_inertial_frame(rc[i, L.REF_DES_RATE], rc[i, L.REF_DES_RATE + 1], c, s)
+    hi[L.H_UM], hi[L.H_UM + 1] = to_body_frame(svx / n - w * roy + dox, svy / n + w * rox + doy, c, s)
+    hi[L.H_UM + 2] = w
+    ai[L.A_SM] = dx / n
+    ai[L.A_SM + 1] = dy / n
+    ai[L.A_SM + 2] = dpsi / n
+    if ci[i, L.I_ALT] == 1:
+        wz = svz / n + rc[i, L.REF_DES_RATE + 2]
+        hi[L.H_WZ] = wz
+        lead = ci[i, L.I_LEADER]
+        ai[L.A_ALT] = X[lead, L.PZ] - x[L.ALT + L.ALT_ZR]
+        ai[L.A_ALT + 1] = ai[L.A_ALT] + rc[i, L.REF_DES + 2] - rc[lead, L.REF_DES + 2]
+        ai[L.A_ALT + 2] = 0.0
+        ai[L.A_ALT + 3] = wz
 
 
 @jit_inline
@@ -268,7 +411,7 @@ def vehicle_update(law, i, X, inputs, dc, rc, held, aux, wk):
     ai = aux[i]
     hi = held[i]
     if ci[i, L.I_LEADER] >= 0:
-        follower_update(i, X, ci, inputs.gains, hi, ai, wk)
+        follower_update(i, X, ci, inputs.gains, rc, hi, ai, wk)
     r = wk[L.WK_REF:L.WK_REF + L.NREF]
     reference_at(i, x, ci, held, rc, r)
     f = wk[L.WK_F:L.WK_F + 6]
@@ -326,9 +469,9 @@ def vehicle_update(law, i, X, inputs, dc, rc, held, aux, wk):
 
 
 @jit_inline
-def follower_rates(i, X, settings, g, held, dx, wk):
+def follower_rates(i, X, settings, g, rc, held, dx, wk):
     """Rates of follower i's formation states: reference pose (6), integral of e_m, z_m of (55),
-    the output filter."""
+    the output filter; its altitude channel's (all zero where it is off)."""
     x = X[i]
     gi = g[i]
     vx = held[i, L.H_UM]
@@ -337,17 +480,41 @@ def follower_rates(i, X, settings, g, held, dx, wk):
     psr = x[L.POSE + 2]
     dx[L.POSE], dx[L.POSE + 1] = to_inertial_frame(vx, vy, math.cos(psr), math.sin(psr))
     dx[L.POSE + 2] = w
-    fe = wk[L.WK_FORM:L.WK_FORM + L.NFE]
-    formation_errors(i, x, X[settings[i, L.I_LEADER]], g, fe)
     mwn = gi[L.G_MWN]
     mz = gi[L.G_MZ]
+    xl = X[settings[i, L.I_LEADER]]
+    consensus = settings[i, L.I_FLAW] == 1
+    if consensus:  # no integrators
+        for a in range(3):
+            dx[L.IEM + a] = 0.0
+            dx[L.ZM + a] = 0.0
+    else:
+        fe = wk[L.WK_FORM:L.WK_FORM + L.NFE]
+        formation_errors(i, x, xl, settings, g, rc, fe)
+        for a in range(3):
+            dx[L.IEM + a] = fe[L.FE_EM + a]
+            sm = fe[L.FE_EM + a] + gi[L.G_CM + a] * x[L.IEM + a]
+            dx[L.ZM + a] = formation_integrator_rate(sm, gi[L.G_KM2 + a], gi[L.G_BM])
     for a in range(3):
-        dx[L.IEM + a] = fe[L.FE_EM + a]
-        sm = fe[L.FE_EM + a] + gi[L.G_CM + a] * x[L.IEM + a]
-        dx[L.ZM + a] = formation_integrator_rate(sm, gi[L.G_KM2 + a], gi[L.G_BM])
         base = L.UMF + L.UMF_STRIDE * a
         dx[base + L.FILT_Y0], dx[base + L.FILT_Y1] = linear_filter_rates(
             x[base + L.FILT_Y0], x[base + L.FILT_Y1], held[i, L.H_UM + a], mwn, mz)
+    if settings[i, L.I_ALT] == 1:
+        wz = held[i, L.H_WZ]
+        dx[L.ALT + L.ALT_ZR] = wz
+        if consensus:
+            dx[L.ALT + L.ALT_IE] = 0.0
+            dx[L.ALT + L.ALT_ZM] = 0.0
+        else:
+            ez = altitude_error(i, x, xl, rc)
+            dx[L.ALT + L.ALT_IE] = ez
+            dx[L.ALT + L.ALT_ZM] = formation_integrator_rate(ez + gi[L.G_CZ] * x[L.ALT + L.ALT_IE], gi[L.G_KZ2],
+                                                             gi[L.G_BM])
+        dx[L.ALT + L.ALT_Y0], dx[L.ALT + L.ALT_Y1] = linear_filter_rates(
+            x[L.ALT + L.ALT_Y0], x[L.ALT + L.ALT_Y1], wz, mwn, mz)
+    else:
+        for a in range(5):
+            dx[L.ALT + a] = 0.0
 
 
 @jit_inline
@@ -412,7 +579,7 @@ def vehicle_derivative(law, i, X, inputs, dc, rc, held, dX, wk):
             dx[base + L.FILT_Y0], dx[base + L.FILT_Y1], dx[base + L.FILT_Y2] = levant_rates(
                 x[base + L.FILT_Y0], x[base + L.FILT_Y1], x[base + L.FILT_Y2], cmd, gi[L.G_FL])
     if ci[i, L.I_LEADER] >= 0:
-        follower_rates(i, X, ci, inputs.gains, held, dx, wk)
+        follower_rates(i, X, ci, inputs.gains, rc, held, dx, wk)
     # a leader's formation states (POSE onwards) are not integrated (see ``active`` in run_one)
 
 

@@ -115,10 +115,10 @@ T_SIN = 43  # 3: sin of phi, theta, psi
 T_COS = 46  # 3: their cos
 NT_ROWS = 49
 NZ = Z_T + NT_ROWS
-#: time-cache fields of one half-step time: the disturbance (6), then the reference (NREF)
+#: time-cache fields of one half-step time: the disturbance (6), then the trajectory reference (NREF_TRAJECTORY)
 C_DIST = 0
 C_REF = 6
-NC = C_REF + L.NREF
+NC = C_REF + L.NREF_TRAJECTORY
 
 
 class LaneScratch(NamedTuple):

@@ -18,6 +18,8 @@ index       content
 46-48       formation super-twisting integrator z_m of (55)
 49-54       formation output filter: [v_x, v_y, w] each (y0, y1)
 55-60       a registered law's second state z2 per channel (its first is z, 24-29)
+61-65       a follower's altitude channel: reference altitude z_r, integral of e_z, z_m of e_z,
+            output filter of w_z (y0, y1) (``FollowerSpec.altitude = 'formation'``)
 ==========  =====================================================
 """
 
@@ -42,7 +44,9 @@ IEM = 43
 ZM = 46
 UMF = 49
 ZJ = 55  # a registered law's second state per channel (integrated only where the law keeps two)
-NS = 61
+ALT = 61  # a follower's altitude channel (5): z_r, integral of e_z, z_m, filter y0, y1
+ALT_ZR, ALT_IE, ALT_ZM, ALT_Y0, ALT_Y1 = range(5)
+NS = 66
 NPLANT = 12
 
 # integer settings of one vehicle
@@ -51,7 +55,11 @@ I_OBS = 1  # 1: observer compensation on
 I_FILT = 2  # command filter kind (FilterKind)
 I_LEADER = 3  # leader's vehicle index, -1 for none
 I_ROOT = 4  # index of the formation's root (whose trajectory gives z_d)
-NI = 5
+I_ALT = 5  # a follower's altitude: 0 the root's z_d plus its offset, 1 the formation law on lam_z
+I_FLAW = 6  # a follower's formation law: 0 leader-follower (54)-(55), 1 consensus over its neighbours
+I_NBR = 7  # MAX_NEIGHBOURS: a consensus follower's neighbours (vehicle indices, -1 for none)
+MAX_NEIGHBOURS = 6
+NI = I_NBR + MAX_NEIGHBOURS
 
 # float gains of one vehicle
 G_SURF = 0  # 6: beta (NSTSTSM, TSM), c (STSM), b (FNTSM)
@@ -78,24 +86,32 @@ G_KM1 = 62  # 3
 G_KM2 = 65  # 3
 G_KM3 = 68  # 3
 G_BM = 71  # band on s_m
-G_LXD = 72
-G_LYD = 73
-G_PSIRD = 74
-G_DZ = 75  # altitude offset of a follower relative to the root's z_d
-G_TILT = 76
-G_UZF = 77
-G_U1MIN = 78
-G_U1MAX = 79
-G_U23MAX = 80
-G_U4MAX = 81
-G_TAU = 82  # actuator (motor) time constant, s; 0: ideal actuators
-G_P = 83  # NSTSTSM p1 as a float (0 for the other laws): the pow-free sign test of z'
-G_Q = 84  # NSTSTSM q1
-G_FMAX = 85  # thrust of each of four rotors, N (inf: no rotors; formflight.model.rotors)
-G_KAPPA = 86  # the propellers' drag-torque to thrust ratio, m
-G_AW = 87  # 1.0: the super-twisting integrators stop where the input they drive is saturated
-G_LAW = 88  # a registered law's gains: MAX_GAINS per channel, channel j from G_LAW + MAX_GAINS j
-NG = G_LAW + 6 * MAX_GAINS
+G_PSIRD = 72
+G_TILT = 73
+G_UZF = 74
+G_U1MIN = 75
+G_U1MAX = 76
+G_U23MAX = 77
+G_U4MAX = 78
+G_TAU = 79  # actuator (motor) time constant, s; 0: ideal actuators
+G_P = 80  # NSTSTSM p1 as a float (0 for the other laws): the pow-free sign test of z'
+G_Q = 81  # NSTSTSM q1
+G_FMAX = 82  # thrust of each of four rotors, N (inf: no rotors; formflight.model.rotors)
+G_KAPPA = 83  # the propellers' drag-torque to thrust ratio, m
+G_AW = 84  # 1.0: the super-twisting integrators stop where the input they drive is saturated
+G_LAW = 85  # a registered law's gains: MAX_GAINS per channel, channel j from G_LAW + MAX_GAINS j
+# a follower's altitude channel (54)-(55) on lam_z: c, k1, k2, k3
+G_CZ = G_LAW + 6 * MAX_GAINS
+G_KZ1 = G_CZ + 1
+G_KZ2 = G_CZ + 2
+G_KZ3 = G_CZ + 3
+# a follower's desired offsets DES (4): leader-follower (lam_xd, lam_yd, dz from the root, dz from its
+# leader); consensus (its slot's x, y, z from the root on the formation's axes, 0). Before a change:
+G_DES = G_CZ + 4  # 4
+G_DES_TO = G_DES + 4  # 4: after the change
+G_CHANGE_AT = G_DES + 8  # start of the change, s (inf: none)
+G_CHANGE_FOR = G_DES + 9  # its duration, s
+NG = G_DES + 10
 
 # one vehicle's reference (the time cache's ``ref`` and the update's ``r``): a trajectory's
 # position, velocity and acceleration, then psi_d and its two rates
@@ -105,7 +121,11 @@ REF_ACC = 6  # 3
 REF_PSI = 9
 REF_PSI_RATE = 10
 REF_PSI_ACC = 11
-NREF = 12
+NREF_TRAJECTORY = 12  # the fields above: what a trajectory gives
+# a follower's desired offsets DES at this time (4, see G_DES) and their rates (4)
+REF_DES = 12
+REF_DES_RATE = 16
+NREF = 20
 # the attitude reference of an update: angles (phi, theta, psi), their rates, their accelerations
 AR_ANG = 0  # 3
 AR_RATE = 3  # 3
@@ -123,7 +143,8 @@ H_ATTCMD = 4  # 2: phi_d, theta_d from (4): the command filter's input
 H_UM = 6  # 3: formation output u_m = [v_Fx, v_Fy, w_F]
 H_V = 9  # 3: virtual control ux, uy, uz
 H_SAT = 12  # 4: where the limits cut u1, u2, u3, u4: +1 (command above), -1 (below), 0 (as commanded)
-NH = 16
+H_WZ = 16  # a follower's altitude output w_z (its reference altitude's rate)
+NH = 17
 
 # recorded auxiliary signals of one vehicle
 A_U = 0  # 4
@@ -141,7 +162,8 @@ A_LAM = 39  # 3 lam_x, lam_y, e_psi
 A_EM = 42  # 3 formation errors
 A_SM = 45  # 3 formation sliding variables
 A_UM = 48  # 3 formation output
-NA = 51
+A_ALT = 51  # 4 a follower's altitude channel: lam_z, e_z, s_z, w_z
+NA = 55
 
 
 # command filter kinds
@@ -167,23 +189,23 @@ R_SKIP = 0  # not part of this call: neither updated, integrated, nor recorded
 R_RUN = 1  # simulated here (and, with a tape slot, its leader-facing states written to the tape)
 R_REPLAY = 2  # a leader simulated in an earlier call: its leader-facing states are read from the tape
 #: Leader-facing states: what a follower reads of its leader (x, y, psi in (7); x', y', psi'
-#: in the formation law's feed-forward). Tape row q holds state TAPE_STATES[q].
-TAPE_STATES = (PX, PY, PSI, VX, VY, PSI_RATE)
-NT = 6
+#: in the formation law's feed-forward; z, z' in the altitude channel's). Tape row q holds state TAPE_STATES[q].
+TAPE_STATES = (PX, PY, PSI, VX, VY, PSI_RATE, PZ, VZ)
+NT = 8
 
 # scratch of one kernel call (see formflight.sim.engine: the arrays come from the caller): the
 # work vector of one vehicle's update or derivative
 WK_REF = 0  # NREF: the vehicle's reference
-WK_F = 12  # 6: the drift f of (5)
-WK_B = 18  # 6: the input gains b, or b u
-WK_FORM = 24  # NFE: a follower's formation errors
+WK_F = WK_REF + NREF  # 6: the drift f of (5)
+WK_B = WK_F + 6  # 6: the input gains b, or b u
+WK_FORM = WK_B + 6  # NFE: a follower's formation errors
 FE_LAM = 0  # 3 of them: lam_x, lam_y, e_psi (7)
 FE_EM = 3  # 3: the formation errors e_m (10)
 NFE = 6
-WK_FM = 30  # 3: F_m of (11)
-WK_AR = 33  # NAR: the attitude reference
-WK_UA = 42  # 4: the inputs the rotors deliver
-NWK = 48
+WK_FM = WK_FORM + NFE  # 3: F_m of (11)
+WK_AR = WK_FM + 3  # NAR: the attitude reference
+WK_UA = WK_AR + NAR  # 4: the inputs the rotors deliver
+NWK = WK_UA + 6
 STAGE_RECORDS = 128  # records staged per block before they are written to the column-major recordings
 
 # the batched kernel (formflight.sim.lanes)

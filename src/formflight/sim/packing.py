@@ -187,6 +187,7 @@ def initial_state(vehicle, row: np.ndarray) -> None:
                      vehicle.params.mass * vehicle.params.gravity, row)
     if vehicle.follower is not None:
         row[L.POSE:L.POSE + 3] = (vehicle.position[0], vehicle.position[1], vehicle.attitude[2])
+        row[L.ALT + L.ALT_ZR] = vehicle.position[2]
 
 
 def shape_key(s: Scenario) -> tuple:
@@ -194,6 +195,8 @@ def shape_key(s: Scenario) -> tuple:
     roots, _ = s.roots()
     return (tuple(v.name for v in s.vehicles), tuple(roots),
             tuple(-1 if v.follower is None else s.index(v.follower.leader) for v in s.vehicles),
+            tuple(None if v.follower is None else (v.follower.law, v.follower.altitude) for v in s.vehicles),
+            tuple(map(tuple, s.neighbours())),
             tuple(v.controller.kind for v in s.vehicles), tuple(v.controller.use_observer for v in s.vehicles),
             s.sim.dt, s.sim.n_steps, s.sim.integrator, s.sim.control_every, s.sim.record_every,
             s.sim.divergence_bound, s.sim.command_filter.kind)
@@ -238,8 +241,18 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
     ci = np.stack([controller_settings(v.controller, s0.sim.command_filter,
                                        -1 if v.follower is None else s0.index(v.follower.leader), roots[i])
                    for i, v in enumerate(s0.vehicles)])
+    for i, (v, nbrs) in enumerate(zip(s0.vehicles, s0.neighbours())):
+        ci[i, L.I_NBR:L.I_NBR + L.MAX_NEIGHBOURS] = -1
+        if v.follower is not None:
+            ci[i, L.I_ALT] = 1 if v.follower.altitude == "formation" else 0
+            ci[i, L.I_FLAW] = 1 if v.follower.law == "consensus" else 0
+            ci[i, L.I_NBR:L.I_NBR + len(nbrs)] = nbrs
+    g[..., L.G_CHANGE_AT] = np.inf
+    g[..., L.G_CHANGE_FOR] = 1.0
     for b, s in enumerate(scenarios):
         _, offsets = s.roots()
+        window = s.change_window()
+        before, after = s.slots(), s.slots(after=True)
         for i, v in enumerate(s.vehicles):
             pp[b, i] = parameter_row(v.params)
             mp[b, i] = parameter_row(v.model_params)
@@ -255,8 +268,17 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
                 row[L.G_KM2:L.G_KM2 + 3] = fg.k_m2
                 row[L.G_KM3:L.G_KM3 + 3] = fg.k_m3
                 row[L.G_BM] = fg.band
-                row[L.G_LXD], row[L.G_LYD], row[L.G_PSIRD] = fs.lam_x, fs.lam_y, fs.psi_rel
-                row[L.G_DZ] = offsets[i]
+                row[L.G_CZ], row[L.G_KZ1], row[L.G_KZ2], row[L.G_KZ3] = fg.c_z, fg.k_z1, fg.k_z2, fg.k_z3
+                row[L.G_PSIRD] = fs.psi_rel
+                to = fs.change if fs.change is not None else fs
+                if fs.law == "consensus":  # its slot, before and after
+                    row[L.G_DES:L.G_DES + 4] = (*before[i], fs.dz)
+                    row[L.G_DES_TO:L.G_DES_TO + 4] = (*after[i], to.dz)
+                else:  # lam_d, its height above the root, and above its leader
+                    row[L.G_DES:L.G_DES + 4] = (fs.lam_x, fs.lam_y, offsets[i], fs.dz)
+                    row[L.G_DES_TO:L.G_DES_TO + 4] = (to.lam_x, to.lam_y, after[i, 2], to.dz)
+                if window is not None:
+                    row[L.G_CHANGE_AT], row[L.G_CHANGE_FOR] = window
             else:
                 ref[b, i] = reference_rows(v.reference)  # type: ignore[arg-type]
             for j, d in enumerate(v.disturbance):

@@ -39,6 +39,8 @@ SIGNALS: dict[str, tuple[str, int, int, str, tuple[str, ...]]] = {
     "formation_error": ("aux", L.A_EM, 3, "m|m|rad", ("lam_x", "lam_y", "psi")),
     "formation_sliding": ("aux", L.A_SM, 3, "m|m|rad", ("lam_x", "lam_y", "psi")),
     "formation_output": ("aux", L.A_UM, 3, "m/s|m/s|rad/s", ("v_x", "v_y", "w")),
+    "reference_altitude": ("state", L.ALT + L.ALT_ZR, 1, "m", ("z_r",)),
+    "formation_altitude": ("aux", L.A_ALT, 4, "m|m|m|m/s", ("lam_z", "e_z", "s_z", "w_z")),
 }
 #: Derived signals computed from the above.
 DERIVED = {
@@ -62,6 +64,7 @@ STATE_NAMES = (
     + [f"formation.z_m.{c}" for c in ("lam_x", "lam_y", "psi")]
     + [f"formation.output_filter.{c}.{k}" for c in ("v_x", "v_y", "w") for k in ("y0", "y1")]
     + [f"controller.z2.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]
+    + [f"formation.altitude.{c}" for c in ("z_r", "integral_e_z", "z_m", "filter.y0", "filter.y1")]
 )
 
 
