@@ -64,7 +64,7 @@ def test_the_leader_graph_places_each_follower_at_its_offset_from_its_leader():
         for g in links:
             assert g.leader < g.follower  # leaders come first
             np.testing.assert_allclose([g.lam_x, g.lam_y], o[g.leader, :2] - o[g.follower, :2], atol=EXACT)
-            assert g.dz == o[g.follower, 2]  # above the formation's root
+            assert g.dz == o[g.follower, 2] - o[g.leader, 2]  # above its leader
     assert all(g.leader == 0 for g in leader_graph(o, "star"))
     tree = leader_graph(shape_offsets("wedge", 9, 1.0), "tree")
     assert [g.leader for g in tree] == [0, 0, 1, 2, 3, 4, 5, 6]  # each arm a chain

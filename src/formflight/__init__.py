@@ -7,7 +7,7 @@ the NSTSTSM controller (33)-(34), the formation model (6)-(11) and controller
 (54)-(55), and the STSM, FNTSM and TSM baselines.
 """
 
-from .control.formation import FollowerSpec, FormationGains, Link
+from .control.formation import FollowerSpec, FormationGains, Link, ShapeChange
 from .control.gains import (
     Bands,
     ControllerConfig,
@@ -36,8 +36,9 @@ from .sim.stepwise import TrackingController
 
 __all__ = [
     "Axis", "Bands", "BatchResult", "CRAZYFLIE", "CommandFilter", "ConfigError", "ControllerConfig",
-    "ControllerKind", "Disturbance", "FNTSMGains", "FollowerSpec", "FormationGains", "Link", "Integrator", "LawGains", "Limits",
-    "NSTSTSMGains", "ObserverGains", "PAPER", "Reference", "RegisteredLaw", "STSMGains", "Scenario", "Segment", "SimConfig",
+    "ControllerKind", "Disturbance", "FNTSMGains", "FollowerSpec", "FormationGains", "Link", "Integrator", "LawGains",
+    "Limits", "NSTSTSMGains", "ObserverGains", "PAPER", "Reference", "RegisteredLaw", "STSMGains", "Scenario", "Segment",
+    "ShapeChange", "SimConfig",
     "SimResult", "TABLE6", "TSMGains", "VehicleParams", "VehicleSpec", "circle", "constant",
     "equal_gain_baseline", "from_function", "hover", "paper_gains", "preset", "register_law", "registered_names",
     "s_curve", "simulate", "simulate_batch", "step", "step_sine", "time_scaled", "TrackingController", "plant_rhs",

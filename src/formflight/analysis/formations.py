@@ -21,7 +21,7 @@ import numpy as np
 
 from ..core.errors import ConfigError
 from ..core.validation import positive
-from ..model.formation import to_body_frame
+from ..model.formation import blended_offsets, to_body_frame
 from ..sim import layout as L
 from ..sim.result import SimResult
 
@@ -36,7 +36,17 @@ def measured_formation_error(res: SimResult, vehicle: str) -> np.ndarray | None:
     psi = res.signal("attitude", f["leader"])[:, 2]
     pf = res.signal("position", vehicle)
     lam = np.column_stack(to_body_frame(pl[:, 0] - pf[:, 0], pl[:, 1] - pf[:, 1], np.cos(psi), np.sin(psi)))  # (7)
-    return lam - np.array([f["lam_x"], f["lam_y"]])
+    return lam - desired_offsets(f, res.time)[:, :2]
+
+
+def desired_offsets(follower: dict, t) -> np.ndarray:
+    """A follower's desired (lam_x, lam_y, dz) at times ``t`` from its recorded configuration (its
+    ``change`` included), shape ``(len(t), 3)``."""
+    a = (follower["lam_x"], follower["lam_y"], follower.get("dz", 0.0))
+    c = follower.get("change")
+    if not c:
+        return np.broadcast_to(np.array(a, dtype=float), (len(t), 3))
+    return blended_offsets(a, (c["lam_x"], c["lam_y"], c.get("dz", 0.0)), c["at"], c["duration"], t)
 
 
 def amplification(parent: np.ndarray, child: np.ndarray) -> tuple[float, float]:

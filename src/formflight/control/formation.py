@@ -11,12 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from ..core.errors import ConfigError
 from ..core.jit import jit, jit_inline
 from ..core.validation import finite, nonnegative, vector, whole_periods
-from ..model.formation import offset_blend
+from ..model.formation import blended_offsets
 from ..model.signed_powers import sign_band, st_term
 
 
@@ -244,12 +242,9 @@ class FollowerSpec:
             raise ConfigError("follower.change", self.change, "a ShapeChange")
 
     def desired(self, t):
-        """The desired (lam_x, lam_y, dz) at time(s) ``t`` through its shape change, shape ``(..., 3)``."""
-        t = np.asarray(t, dtype=float)
-        a = np.array([self.lam_x, self.lam_y, self.dz])
-        if self.change is None:
-            return np.broadcast_to(a, t.shape + (3,)).copy()
-        b = np.array([self.change.lam_x, self.change.lam_y, self.change.dz])
-        share = np.array([offset_blend.__wrapped__(float(x), self.change.at, self.change.duration)[0]
-                          for x in t.ravel()]).reshape(t.shape)
-        return a + (b - a) * share[..., None]
+        """The desired (lam_x, lam_y, dz) at time(s) ``t`` through its shape change, shape ``t.shape + (3,)``."""
+        a = (self.lam_x, self.lam_y, self.dz)
+        c = self.change
+        if c is None:
+            return blended_offsets(a, a, math.inf, 1.0, t)
+        return blended_offsets(a, (c.lam_x, c.lam_y, c.dz), c.at, c.duration, t)

@@ -86,6 +86,15 @@ def offset_blend(t, t0, duration):
             60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (duration * duration))
 
 
+def blended_offsets(start, end, at: float, duration: float, t) -> np.ndarray:
+    """Desired offsets at time(s) ``t`` through a shape change from ``start`` to ``end`` (same length k)
+    from ``at`` over ``duration`` (:func:`offset_blend`, evaluated in Python); shape ``t.shape + (k,)``."""
+    t = np.asarray(t, dtype=float)
+    a, b = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    share = np.vectorize(lambda x: offset_blend.__wrapped__(x, at, duration)[0], otypes=[float])(t)
+    return a + (b - a) * share[..., None]
+
+
 def formation_drift(lam_x: float, lam_y: float, v_lx: float, v_ly: float, w_l: float) -> np.ndarray:
     """F_m of (11) as an array (:func:`formation_drift_terms`, evaluated in Python)."""
     return np.array(formation_drift_terms.__wrapped__(lam_x, lam_y, v_lx, v_ly, w_l))

@@ -289,7 +289,7 @@ def follower_update(i, X, settings, g, rc, hi, ai, wk):
     xl = X[settings[i, L.I_LEADER]]
     formation_errors(i, x, xl, settings, g, rc, fe)
     if settings[i, L.I_FLAW] == 1:
-        consensus_update(i, X, settings, gi, rc, hi, ai)
+        consensus_update(i, X, settings, g, rc, hi, ai)
     else:
         vlx, vly = to_body_frame(xl[L.VX], xl[L.VY], math.cos(xl[L.PSI]), math.sin(xl[L.PSI]))
         fm = wk[L.WK_FM:L.WK_FM + 3]
@@ -325,7 +325,36 @@ def altitude_error(i, x, xl, rc):
 
 
 @jit_inline
-def consensus_update(i, X, ci, gi, rc, hi, ai):
+def filtered_output(x, base, lead):
+    """The formation output a filter channel at ``base`` (y0, y1) was driven by, to first order:
+    ``y0 + (2 zeta / wn) y1`` (``lead = 2 zeta / wn``; the linear filter's input is
+    ``y0 + (2 zeta / wn) y1 + y0'' / wn^2``)."""
+    return x[base + L.FILT_Y0] + lead * x[base + L.FILT_Y1]
+
+
+@jit_inline
+def neighbour_state(j, X, ci, g):
+    """What a consensus follower receives of neighbour j: ``(x, y, x', y', psi, psi', z, z')``. A vehicle
+    without a leader (the root) sends its measured state; a follower its reference pose (6) and its rates,
+    the held outputs that drive it as its formation output filter reconstructs them
+    (:func:`filtered_output`: states, so that the order of the updates does not matter), and its
+    reference altitude and rate where its altitude channel is on (else its measured ones)."""
+    x = X[j]
+    if ci[j, L.I_LEADER] < 0:
+        return x[L.PX], x[L.PY], x[L.VX], x[L.VY], x[L.PSI], x[L.PSI_RATE], x[L.PZ], x[L.VZ]
+    lead = 2.0 * g[j, L.G_MZ] / g[j, L.G_MWN]
+    psj = x[L.POSE + 2]
+    vx, vy = to_inertial_frame(filtered_output(x, L.UMF, lead), filtered_output(x, L.UMF + L.UMF_STRIDE, lead),
+                               math.cos(psj), math.sin(psj))
+    w = filtered_output(x, L.UMF + 2 * L.UMF_STRIDE, lead)
+    if ci[j, L.I_ALT] == 1:
+        return x[L.POSE], x[L.POSE + 1], vx, vy, psj, w, x[L.ALT + L.ALT_ZR], filtered_output(x, L.ALT + L.ALT_Y0,
+                                                                                                lead)
+    return x[L.POSE], x[L.POSE + 1], vx, vy, psj, w, x[L.PZ], x[L.VZ]
+
+
+@jit_inline
+def consensus_update(i, X, ci, g, rc, hi, ai):
     """The consensus formation law of follower i over its neighbours N_i (``I_NBR``), n_i of them.
 
     .. math::
@@ -334,13 +363,15 @@ def consensus_update(i, X, ci, gi, rc, hi, ai):
         + \\frac{d}{dt}(R(\\psi_i) o_i), \\quad \\xi_j = p_j - R(\\psi_j) o_j
 
     (:func:`formflight.control.formation.slot_centre`): each vehicle's estimate of the formation's centre,
-    from its slot o_j (the root's is 0); p_i, psi_i are follower i's reference pose, the neighbours' their
-    measured states. ``c = c_m[0], c_m[1]``, ``c_psi = c_m[2]``. The output u_m is p_i' on the reference
+    from its slot o_j (the root's is 0); p_i, psi_i are follower i's reference pose, a neighbour's what
+    :func:`neighbour_state` gives (the consensus runs on the reference poses, pinned to the root's
+    measured state). ``c = c_m[0], c_m[1]``, ``c_psi = c_m[2]``. The output u_m is p_i' on the reference
     pose's axes and w_i; with the altitude channel on,
     ``w_z = (1/n_i) sum_j [z_j' - oz_j' + c_z((z_j - oz_j) - (z_i - oz_i))] + oz_i'``.
     The signals recorded as s_m are the mean disagreements ``(1/n_i) sum_j (xi_j - xi_i)`` and
     ``(1/n_i) sum_j (psi_j - psi_i)``.
     """
+    gi = g[i]
     x = X[i]
     psr = x[L.POSE + 2]
     c = math.cos(psr)
@@ -353,8 +384,9 @@ def consensus_update(i, X, ci, gi, rc, hi, ai):
         if j < 0:
             break
         n += 1
-        dpsi += X[j, L.PSI] - psr
-        sw += X[j, L.PSI_RATE] + gi[L.G_CM + 2] * (X[j, L.PSI] - psr)
+        _, _, _, _, psj, wj, _, _ = neighbour_state(j, X, ci, g)
+        dpsi += psj - psr
+        sw += wj + gi[L.G_CM + 2] * (psj - psr)
     w = sw / n
     xi_x, xi_y, _, _ = slot_centre(x[L.POSE], x[L.POSE + 1], 0.0, 0.0, 0.0, c, s, rc[i, L.REF_DES],
                                    rc[i, L.REF_DES + 1], 0.0, 0.0)
@@ -366,15 +398,14 @@ def consensus_update(i, X, ci, gi, rc, hi, ai):
     svz = 0.0
     for q in range(n):
         j = ci[i, L.I_NBR + q]
-        xj = X[j]
-        px, py, vx, vy = slot_centre(xj[L.PX], xj[L.PY], xj[L.VX], xj[L.VY], xj[L.PSI_RATE], math.cos(xj[L.PSI]),
-                                     math.sin(xj[L.PSI]), rc[j, L.REF_DES], rc[j, L.REF_DES + 1],
-                                     rc[j, L.REF_DES_RATE], rc[j, L.REF_DES_RATE + 1])
+        pjx, pjy, vjx, vjy, psj, wj, pjz, vjz = neighbour_state(j, X, ci, g)
+        px, py, vx, vy = slot_centre(pjx, pjy, vjx, vjy, wj, math.cos(psj), math.sin(psj), rc[j, L.REF_DES],
+                                     rc[j, L.REF_DES + 1], rc[j, L.REF_DES_RATE], rc[j, L.REF_DES_RATE + 1])
         dx += px - xi_x
         dy += py - xi_y
         svx += vx + gi[L.G_CM] * (px - xi_x)
         svy += vy + gi[L.G_CM + 1] * (py - xi_y)
-        svz += xj[L.VZ] - rc[j, L.REF_DES_RATE + 2] + gi[L.G_CZ] * (xj[L.PZ] - rc[j, L.REF_DES + 2] - zi)
+        svz += vjz - rc[j, L.REF_DES_RATE + 2] + gi[L.G_CZ] * (pjz - rc[j, L.REF_DES + 2] - zi)
     # d/dt (R(psi_i) o_i) = w J R o_i + R o_i'
     rox = c * rc[i, L.REF_DES] - s * rc[i, L.REF_DES + 1]
     roy = s * rc[i, L.REF_DES] + c * rc[i, L.REF_DES + 1]

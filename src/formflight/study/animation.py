@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.formations import desired_offsets
 from ..core.errors import ConfigError
 from ..sim.result import atomic_path
 
@@ -102,8 +103,9 @@ def animate(run_dir: Path, out: Path | None = None, label: str | None = None, fp
         i, j = vehicles.index(f), vehicles.index(place["leader"])
         psi = np.asarray(cols[f"{place['leader']}.attitude.psi"], dtype=float)
         dx, dy = pos[:, j, 0] - pos[:, i, 0], pos[:, j, 1] - pos[:, i, 1]
-        errs.append(np.hypot(dx * np.cos(psi) + dy * np.sin(psi) - place["lam_x"],
-                             -dx * np.sin(psi) + dy * np.cos(psi) - place["lam_y"]))
+        want = desired_offsets(place, t)  # through a shape change
+        errs.append(np.hypot(dx * np.cos(psi) + dy * np.sin(psi) - want[:, 0],
+                             -dx * np.sin(psi) + dy * np.cos(psi) - want[:, 1]))
     form_err = np.max(np.stack(errs), axis=0) if errs else None
     length = min(t[last], 20.0) if seconds is None else float(seconds)
     if not length > 0:
