@@ -207,9 +207,12 @@ def reproduce(out: Path, sensitivity: bool = True, log: Callable[[str], None] = 
         cf = load("crazyflie-circle")
         rob_rows = run_robustness(cf)
         write_robustness(rob_rows, cf, tmp / "robustness")
+        log("leader-follower against consensus ...")
+        law_rows = formation_law_rows(tmp / "metrics")
         text = _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sens_rows, e2_doc,
                        time.perf_counter() - t_start, (win1, win2), tsm_rows, limited)
         text += _robustness_section(rob_rows)
+        text += _formation_law_section(law_rows)
         (tmp / "REPORT.md").write_text(text)
     return claims, diverged
 
@@ -465,6 +468,57 @@ def _robustness_section(rows) -> str:
             f"factor at a time over ten levels, every law: {len(rows)} runs, {ok} of them with a steady maximum "
             "error within 0.1 m. The levels each law survives, counted from the factor's nominal level (the rows, "
             "a table per factor and the figures are in `robustness/`):\n\n" + T.markdown(*survival_table(rows)))
+
+
+#: The comparisons of the formation laws: scenario, overrides that make its followers consensus followers.
+CONSENSUS_CASES = (
+    ("paper-formation", {f"vehicle.{f}.follower.{k}": v for f, other in (("follower1", "follower2"),
+                                                                         ("follower2", "follower1"))
+                         for k, v in (("law", "consensus"), ("neighbours", ["leader", other]))}),
+    ("wedge-10", {"formation.law": "consensus"}),
+)
+
+
+def formation_law_rows(metrics_dir: Path | None = None) -> list[list[Any]]:
+    """Each case of :data:`CONSENSUS_CASES` under the paper's leader-follower law and under consensus (the
+    same shape, disturbances and gains ``c_m``): per run the worst follower's measured formation error
+    (x-y, steady window), its convergence time, the largest link amplification down a chain and the
+    closest approach of two vehicles. Writes each run's metrics into ``metrics_dir`` where given."""
+    rows = []
+    for name, consensus in CONSENSUS_CASES:
+        for law, overrides in (("leader-follower", {}), ("consensus", consensus)):
+            sf = load(name, overrides)
+            doc = study_metrics(run_study(sf), sf)
+            if metrics_dir is not None:
+                dump_json(metrics_dir / f"{name}.{law}.json", doc)
+            run = doc["runs"][0]
+            meas = [m["formation"]["measured"] for m in run["vehicles"].values() if "formation" in m]
+            conv = [m["convergence_time_norm"] for m in meas]
+            form = run.get("formation") or {}
+            rows.append([name, law, max(m["steady_state"]["norm_max"] for m in meas),
+                         math.inf if any(c is None for c in conv) else max(conv),
+                         _or_dash((form.get("string_stability") or {}).get("largest_l2")),
+                         _or_dash((form.get("separation") or {}).get("closest_m"))])
+    return rows
+
+
+def _or_dash(x: Any) -> Any:
+    """A figure, or '-' where there is none (no chain of two links, say)."""
+    return "-" if x is None else x
+
+
+def _formation_law_section(rows: list[list[Any]]) -> str:
+    """The report's section on the distributed alternative (the paper's future work 2)."""
+    return ("\n## Beyond the paper: leader-follower against consensus\n\n"
+            "The paper's future work 2, a distributed formation: each consensus follower drives its reference pose "
+            "from its neighbours' estimates of the formation's centre (its leader and its followers, or the named "
+            "`neighbours`; docs/formations.md), a linear law with the same c_m as the paper's (54)-(55) but none of "
+            "its super-twisting terms. Experiment 2 (Table 6 disturbances; each follower listens to the leader and "
+            "the other follower) and `wedge-10` (two chains of four, no disturbance), each law on the same shape, "
+            "disturbances and vehicles; formation errors from the measured positions, x-y, over each file's steady "
+            "window (metrics in `metrics/*.leader-follower.json`, `metrics/*.consensus.json`):\n\n"
+            + _table(["scenario", "law", "worst steady formation error (m)", "worst convergence (s)",
+                      "largest link amplification (L2)", "closest approach (m)"], rows))
 
 
 def _peak_roll(runs: list[dict]) -> float | None:
