@@ -70,7 +70,8 @@ for _scenario in ("paper-circle", "paper-formation"):
         if not any(f.split("].", 1)[-1] == _kind for f in LEAVES):
             LEAVES[_field] = (_scenario, _key, _node, _cfg)
 # the vehicles' names are looked up by the followers: the vehicle tables' other keys are what matters
-LEAVES = {f: v for f, v in LEAVES.items() if not f.endswith("].name") and not f.endswith("follower.leader")}
+LEAVES = {f: v for f, v in LEAVES.items() if not f.endswith("].name") and not f.endswith("follower.leader")
+          and not f.endswith("follower.neighbours")}
 
 
 def _strictly_out(node: Num):

@@ -253,7 +253,7 @@ def test_lane_derivative_and_update_equal_the_scalar_functions():
         zv[row:row + 6] = packed.g[:, 0, k]
     zv[lanes.Z_H:lanes.Z_H + L.NH] = held[:, 0].T
     zv[lanes.Z_C + lanes.C_DIST:lanes.Z_C + lanes.C_DIST + 6] = dc[:, 0].T
-    zv[lanes.Z_C + lanes.C_REF:lanes.Z_C + lanes.C_REF + L.NREF] = rc[:, 0].T
+    zv[lanes.Z_C + lanes.C_REF:lanes.Z_C + lanes.C_REF + L.NREF_TRAJECTORY] = rc[:, 0, :L.NREF_TRAJECTORY].T
     dX, aux = np.zeros_like(X), np.zeros((W, 1, L.NA))
     held_scalar = held.copy()
     lane(Z)

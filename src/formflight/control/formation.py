@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from ..core.errors import ConfigError
 from ..core.jit import jit, jit_inline
-from ..core.validation import finite, nonnegative, vector, whole_periods
+from ..core.validation import finite, nonnegative, positive, vector, whole_periods
 from ..model.formation import blended_offsets
 from ..model.signed_powers import sign_band, st_term
 
@@ -98,8 +98,9 @@ class FormationGains:
     def __post_init__(self) -> None:
         for n in ("c_m", "k_m1", "k_m2", "k_m3"):
             object.__setattr__(self, n, vector(f"formation.{n}", getattr(self, n), 3))
-        for n in ("band", "c_z", "k_z1", "k_z2", "k_z3"):
-            object.__setattr__(self, n, nonnegative(f"formation.{n}", getattr(self, n)))
+        object.__setattr__(self, "band", nonnegative("formation.band", self.band))
+        for n in ("c_z", "k_z1", "k_z2", "k_z3"):
+            object.__setattr__(self, n, positive(f"formation.{n}", getattr(self, n)))
 
 
 @dataclass(frozen=True)
