@@ -259,11 +259,13 @@ def _row(bundle, b: int):
 
 
 def _active_states(ci: np.ndarray, law=None) -> np.ndarray:
-    """How many states each vehicle integrates: followers all, leaders none of the formation states;
-    every vehicle all of them where a registered law keeps a second state (``ZJ``, after them)."""
+    """How many states each vehicle integrates: leaders none of the formation states, followers those
+    of the planar law and, where it is on, of the altitude channel (``ALT``); every vehicle all of them
+    where a registered law keeps a second state (``ZJ``, after them)."""
     if law is not None and law.states > 1:
         return np.full(ci.shape[0], L.NS, dtype=np.int64)
-    return np.where(ci[:, L.I_LEADER] >= 0, L.NS, L.POSE).astype(np.int64)
+    follower = np.where(ci[:, L.I_ALT] == 1, L.ALT + 5, L.ALT)
+    return np.where(ci[:, L.I_LEADER] >= 0, follower, L.POSE).astype(np.int64)
 
 
 def _method_code(sim) -> int:

@@ -17,9 +17,9 @@ index       content
 43-45       integral of the formation error e_m, for s_m of (54)
 46-48       formation super-twisting integrator z_m of (55)
 49-54       formation output filter: [v_x, v_y, w] each (y0, y1)
-55-60       a registered law's second state z2 per channel (its first is z, 24-29)
-61-65       a follower's altitude channel: reference altitude z_r, integral of e_z, z_m of e_z,
+55-59       a follower's altitude channel: reference altitude z_r, integral of e_z, z_m of e_z,
             output filter of w_z (y0, y1) (``FollowerSpec.altitude = 'formation'``)
+60-65       a registered law's second state z2 per channel (its first is z, 24-29)
 ==========  =====================================================
 """
 
@@ -43,9 +43,9 @@ POSE = 40
 IEM = 43
 ZM = 46
 UMF = 49
-ZJ = 55  # a registered law's second state per channel (integrated only where the law keeps two)
-ALT = 61  # a follower's altitude channel (5): z_r, integral of e_z, z_m, filter y0, y1
+ALT = 55  # a follower's altitude channel (5): z_r, integral of e_z, z_m, filter y0, y1 (integrated where it is on)
 ALT_ZR, ALT_IE, ALT_ZM, ALT_Y0, ALT_Y1 = range(5)
+ZJ = 60  # a registered law's second state per channel (integrated only where the law keeps two)
 NS = 66
 NPLANT = 12
 

@@ -63,8 +63,8 @@ STATE_NAMES = (
     + [f"formation.integral_e_m.{c}" for c in ("lam_x", "lam_y", "psi")]
     + [f"formation.z_m.{c}" for c in ("lam_x", "lam_y", "psi")]
     + [f"formation.output_filter.{c}.{k}" for c in ("v_x", "v_y", "w") for k in ("y0", "y1")]
-    + [f"controller.z2.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]
     + [f"formation.altitude.{c}" for c in ("z_r", "integral_e_z", "z_m", "filter.y0", "filter.y1")]
+    + [f"controller.z2.{c}" for c in ("x", "y", "z", "phi", "theta", "psi")]
 )
 
 
