@@ -8,6 +8,7 @@ import pytest
 
 import formflight as ff
 from formflight.analysis.metrics import convergence_time, steady_state_error
+from formflight.scenarios.files import load
 
 from .conftest import circle_scenario, formation_scenario
 
@@ -372,3 +373,29 @@ def test_an_error_while_a_split_run_or_a_study_runs_stops_it():
     assert threading.active_count() <= before
     with pytest.raises(RuntimeError, match="stop"):
         run_study(load("paper-circle", {"sim.t_final": 1.0}), "equal-gains", progress=stop, threads=2)
+
+
+def test_a_deep_formation_is_cut_into_one_group_a_thread_and_stays_bit_identical(monkeypatch):
+    """Found in this work: a 1000-vehicle tree made a group per level and thread (62), each a kernel pass
+    over every vehicle. Deep formations are now cut into one group a thread, in level order; each group's
+    leaders are in it or before it, and the split run equals the whole one to the last bit (chain-50,
+    0.3 s; the chain's tail shares its group with its leaders)."""
+    from formflight.sim import engine
+    levels = [[0], [1, 2], [3, 4], [5], [6, 7, 8]]
+    groups = engine.split_groups(levels, 2)
+    assert len(groups) == 2 and sorted(sum(groups, [])) == list(range(9))
+    assert engine.split_groups([[0], [1, 2]], 2) == [[0], [1], [2]]  # shallow: a group per level and thread
+    s = load("chain-50", {"sim.t_final": 0.3}).scenario
+    packed_levels = engine.formation_levels(engine.pack([s]).ci)
+    groups = engine.split_groups(packed_levels, 2)
+    assert len(groups) == 2
+    seen = set(groups[0])
+    for v in groups[1]:
+        leader = s.index(s.vehicles[v].follower.leader)
+        assert leader in seen or leader in groups[1]
+    whole = ff.simulate(s, threads=1)
+    calls = []
+    real = engine._run_split
+    monkeypatch.setattr(engine, "_run_split", lambda *a: calls.append(1) or real(*a))
+    split = ff.simulate(s, threads=2)
+    assert calls and np.array_equal(split.state, whole.state) and np.array_equal(split.aux, whole.aux)

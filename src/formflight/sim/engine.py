@@ -210,6 +210,25 @@ def _use_lanes(packed: Packed, lanes: bool | None) -> bool:
     return True
 
 
+#: A split run keeps one group per level and thread up to this many groups per thread; a deeper
+#: formation is cut into one group per thread instead (docs/performance.md, "many vehicles").
+MAX_LEVEL_GROUPS_PER_THREAD = 2
+
+
+def split_groups(levels: list[list[int]], n_threads: int) -> list[list[int]]:
+    """The vehicles of a split formation run, group by group, each group's leaders in it or in a group
+    before it: the vehicles of each level shared out over the threads (a shallow formation), or, where
+    that makes more than :data:`MAX_LEVEL_GROUPS_PER_THREAD` groups a thread, the vehicles in level order
+    cut into ``n_threads`` contiguous groups of nearly equal size (a deep one: every group's kernel call
+    passes over every vehicle, so that each group costs a pass whatever its size)."""
+    by_level = [lv[g::n_threads] for lv in levels for g in range(min(n_threads, len(lv)))]
+    if len(by_level) <= MAX_LEVEL_GROUPS_PER_THREAD * n_threads:
+        return by_level
+    order = [i for lv in levels for i in lv]
+    cuts = [len(order) * k // n_threads for k in range(n_threads + 1)]
+    return [order[cuts[k]:cuts[k + 1]] for k in range(n_threads) if cuts[k + 1] > cuts[k]]
+
+
 def _thread_count(threads: int | None) -> int:
     """Threads a run or batch uses: ``threads``, or by default the CPU count (``NUMBA_NUM_THREADS``
     where set lower)."""
@@ -405,19 +424,17 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     full_active = _active_states(ci, packed.law)
     group_of = np.full(nv, -1)
     groups = []
-    for lv in levels:
-        for g in range(min(n_threads, len(lv))):
-            members = lv[g::n_threads]
-            role = np.full(nv, L.R_SKIP, dtype=np.int64)
-            role[members] = L.R_RUN
-            upstream = sorted({int(group_of[ci[i, L.I_LEADER]]) for i in members if ci[i, L.I_LEADER] >= 0})
-            for i in members:
-                if ci[i, L.I_LEADER] >= 0:
-                    role[ci[i, L.I_LEADER]] = L.R_REPLAY
-            group_of[members] = len(groups)
-            active = np.where(role == L.R_RUN, full_active, 0).astype(np.int64)
-            groups.append({"members": members, "upstream": upstream, "state": _row(_initial(packed), 0),
-                           "split": Split(active, role, tslot, tape), "scratch": _row(_scratch(1, nv, nrec), 0)})
+    for members in split_groups(levels, n_threads):
+        role = np.full(nv, L.R_SKIP, dtype=np.int64)
+        role[members] = L.R_RUN
+        outside = [int(ci[i, L.I_LEADER]) for i in members if ci[i, L.I_LEADER] >= 0
+                   and role[ci[i, L.I_LEADER]] != L.R_RUN]  # leaders another group simulates
+        upstream = sorted({int(group_of[j]) for j in outside})
+        role[outside] = L.R_REPLAY
+        group_of[members] = len(groups)
+        active = np.where(role == L.R_RUN, full_active, 0).astype(np.int64)
+        groups.append({"members": members, "upstream": upstream, "state": _row(_initial(packed), 0),
+                       "split": Split(active, role, tslot, tape), "scratch": _row(_scratch(1, nv, nrec), 0)})
     for g, gr in enumerate(groups):
         gr["downstream"] = [d for d, other in enumerate(groups) if g in other["upstream"]]
     done = [0] * len(groups)  # steps each group has finished
