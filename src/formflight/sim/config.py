@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -357,11 +358,16 @@ class Scenario:
             raise ConfigError("vehicle.follower.change", sorted(changes), "one (at, duration) for every change of "
                               "a scenario (the formation changes shape as one)")
 
+    @functools.cached_property
+    def _indices(self) -> dict[str, int]:
+        return {v.name: i for i, v in enumerate(self.vehicles)}
+
     def index(self, name: str) -> int:
-        names = [v.name for v in self.vehicles]
+        """The index of the vehicle ``name`` (a ConfigError naming the others where there is none)."""
         try:
-            return names.index(name)
-        except ValueError:
+            return self._indices[name]
+        except KeyError:
+            names = [v.name for v in self.vehicles]
             raise ConfigError("vehicle", name, f"one of {names}", closest(name, names)) from None
 
     def roots(self) -> tuple[list[int], list[float]]:
