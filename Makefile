@@ -3,6 +3,7 @@ VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+JIT_STAMP := $(VENV)/.jit-warmed
 DOCS_STAMP := $(VENV)/.docs-installed
 
 .PHONY: install test run reproduce bench lint docs clean clean-cache
@@ -13,12 +14,17 @@ $(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip 'setuptools>=77' 'numba>=0.59' 'numpy>=1.26'
 	$(PY) -m pip install -q --no-build-isolation -e '.[dev]'
-	$(VENV)/bin/formflight warmup --jit
 	touch $(STAMP)
+
+# the tests compare the ahead-of-time kernel with numba's JIT bit for bit: fill numba's cache once
+# (a reproduction runs on the ahead-of-time kernel and does not wait for it)
+$(JIT_STAMP): $(STAMP)
+	$(VENV)/bin/formflight warmup --jit
+	touch $(JIT_STAMP)
 
 install: $(STAMP)
 
-test: install
+test: install $(JIT_STAMP)
 	$(PY) -m pytest
 
 lint: install

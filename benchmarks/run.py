@@ -228,11 +228,13 @@ def bench_sweep(quick: bool) -> dict:
 
 def bench_many(quick: bool) -> dict:
     """A 1000-vehicle grid (grid-100 with formation.count = 1000: a tree of nearest neighbours), dt = 1e-3,
-    records every 100 steps; flown for 5 s (2 s quick) and timed, the minute of the target extrapolated."""
+    records every 100 steps, flown the target's whole minute (5 s quick, the minute extrapolated); timed
+    from ``simulate``'s call (packing included) after a 10 ms flight has loaded the kernel."""
     from formflight.scenarios.files import load
 
-    tf = 2.0 if quick else 5.0
+    tf = 5.0 if quick else 60.0
     sf = load("grid-100", {"formation.count": 1000, "sim.t_final": tf, "sim.record_every": 100})
+    ff.simulate(sf.scenario.with_sim(t_final=0.01))
     t = time.perf_counter()
     res = ff.simulate(sf.scenario)
     wall = time.perf_counter() - t
