@@ -26,6 +26,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import formflight as ff  # noqa: E402
+from formflight.sim import layout as L  # noqa: E402
 
 TARGETS = {
     "formation_vehicle_steps_per_s": 300_000,
@@ -189,7 +190,7 @@ def bench_registered_law(quick: bool) -> dict:
         sp = {k: spread(v) for k, v in ts.items()}
         out[what] = {**sp, "ratio": sp["stsm-registered"]["median_s"] / sp["stsm"]["median_s"]}
     a, b = ff.simulate(single["stsm"], threads=1), ff.simulate(single["stsm-registered"], threads=1)
-    same = bool(np.array_equal(a.state[:, :, :55], b.state[:, :, :55]) and np.array_equal(a.aux, b.aux))
+    same = bool(np.array_equal(a.state[:, :, :L.ZJ], b.state[:, :, :L.ZJ]) and np.array_equal(a.aux, b.aux))
     return {"what": "experiment 1 (paper-circle, 20 s, dt = 5e-4, RK4) under the built-in STSM law and under the same "
                     f"law registered from Python; and a {len(next(iter(runs.values())))}-run Monte-Carlo batch (20 s, "
                     "dt = 1e-3) of each", **out, "bit_identical": same}
@@ -429,9 +430,12 @@ def bench_cold_start() -> dict:
 
 
 def bench_memory() -> dict:
-    code = (f"import sys; sys.path.insert(0, {str(HERE)!r}); import run as b, formflight as ff, resource; "
+    """The 1000-run batch's peak resident memory in a new process: its ``VmHWM`` (the peak of the process's
+    own memory since its exec; ``ru_maxrss`` would carry over the parent's resident size at the fork, which
+    the 1000-vehicle flight before it had raised to 1.5 GB)."""
+    code = (f"import sys; sys.path.insert(0, {str(HERE)!r}); import run as b, formflight as ff; "
             "r = ff.simulate_batch(b.monte_carlo(1000)); "
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+            "print(next(line.split()[1] for line in open('/proc/self/status') if line.startswith('VmHWM')))")
     outp = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     rss_mb = int(outp.strip().splitlines()[-1]) / 1024
     return {"what": "peak resident memory of a process running the 1000-run batch (end-point recording)",
