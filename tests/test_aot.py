@@ -95,6 +95,7 @@ def _fake_build(folder, **meta) -> None:
 
 @pytest.mark.parametrize("meta, reason", [
     ({"source_digest": "0" * 64}, "built from other sources"),
+    ({"sources": loader.kernel_sources()[:-1] + ["sim/no_such_module.py"]}, "built from other sources"),
     ({"cpu_flags": ["no_such_cpu_flag"]}, "built for another CPU (this one lacks no_such_cpu_flag)"),
     ({}, "does not load"),  # valid description, but the file is no extension module
 ])
@@ -122,11 +123,15 @@ def test_the_digest_covers_every_kernel_source(tmp_path):
     d0 = loader.source_digest(tmp_path)
     assert d0 == loader.source_digest()
     assert loader.kernel_sources(tmp_path) == names
+    assert loader.source_digest(tmp_path, names=names) == d0  # a built module's list of its sources
     for name in names:
         original = (tmp_path / name).read_bytes()
         (tmp_path / name).write_bytes(original + b"\n")
         assert loader.source_digest(tmp_path) != d0, name
+        assert loader.source_digest(tmp_path, names=names) != d0, name
         (tmp_path / name).write_bytes(original)
+    (tmp_path / names[0]).unlink()
+    assert loader.source_digest(tmp_path, names=names) is None
 
 
 def test_bad_kernel_choice_is_a_clear_error(monkeypatch):

@@ -268,6 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--work", type=Path, default=None)
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
+    sources = loader.kernel_sources()
     digest = loader.source_digest()  # of the sources as they are compiled now, not as they may be after the build
     work = Path(a.work or tempfile.mkdtemp(prefix="formflight-aot-"))
     try:
@@ -286,7 +287,7 @@ def main(argv: list[str] | None = None) -> int:
     tmp_target = target.with_name(target.name + ".tmp")
     shutil.copyfile(built, tmp_target)
     os.replace(tmp_target, target)  # (a process that has the old module loaded keeps its mapping)
-    meta = {"source_digest": digest, "cpu_flags": loader.cpu_flags(), "cpu_name": cpu,
+    meta = {"source_digest": digest, "sources": sources, "cpu_flags": loader.cpu_flags(), "cpu_name": cpu,
             "numba": numba.__version__, "python": platform.python_version(), "compile_s": round(t_compile, 1),
             "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     meta_path = loader.meta_file(a.out)

@@ -35,7 +35,8 @@ def measured_formation_error(res: SimResult, vehicle: str) -> np.ndarray | None:
     pl = res.signal("position", f["leader"])
     psi = res.signal("attitude", f["leader"])[:, 2]
     pf = res.signal("position", vehicle)
-    lam = np.column_stack(to_body_frame(pl[:, 0] - pf[:, 0], pl[:, 1] - pf[:, 1], np.cos(psi), np.sin(psi)))  # (7)
+    # (7), evaluated by numpy: calling the compiled function would set numba up in a run that needs none
+    lam = np.column_stack(to_body_frame.__wrapped__(pl[:, 0] - pf[:, 0], pl[:, 1] - pf[:, 1], np.cos(psi), np.sin(psi)))
     return lam - desired_offsets(f, res.time)[:, :2]
 
 

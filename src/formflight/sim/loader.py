@@ -88,12 +88,18 @@ def kernel_sources(folder: Path = PACKAGE_DIR) -> list[str]:
     return sorted(p.relative_to(folder).as_posix() for p in seen)
 
 
-def source_digest(folder: Path = PACKAGE_DIR) -> str:
-    """SHA-256 over the kernel's source files (:func:`kernel_sources`), in order."""
+def source_digest(folder: Path = PACKAGE_DIR, names: list[str] | None = None) -> str | None:
+    """SHA-256 over the kernel's source files (:func:`kernel_sources`), in order; over ``names`` instead
+    where given (a built module's list of its sources: no file of the kernel can change without one of
+    them changing, its imports included, so the list need not be found again), None where one is gone."""
     h = hashlib.sha256()
-    for name in kernel_sources(folder):
+    for name in kernel_sources(folder) if names is None else names:
+        try:
+            data = (folder / name).read_bytes()
+        except OSError:
+            return None
         h.update(name.encode() + b"\0")
-        h.update((folder / name).read_bytes())
+        h.update(data)
     return h.hexdigest()
 
 
@@ -166,8 +172,10 @@ def _try_load() -> tuple[Kernel | None, list[str]]:
         except (OSError, ValueError) as err:
             reasons.append(f"{meta}: unreadable ({err})")
             continue
-        digest = digest or source_digest()
-        if info.get("source_digest") != digest:
+        # the module's own list of its sources where it has one (finding the list parses them all: 0.35 s)
+        names = info.get("sources")
+        digest = source_digest(names=names) if isinstance(names, list) else (digest or source_digest())
+        if digest is None or info.get("source_digest") != digest:
             reasons.append(f"{so}: built from other sources (the kernel changed since)")
             continue
         flags = flags or set(cpu_flags())
