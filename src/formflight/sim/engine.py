@@ -116,7 +116,7 @@ def simulate_batch(scenarios: Sequence[Scenario], *, progress: Callable[[float],
     levels = formation_levels(packed.ci)
     # consensus followers read neighbours of any level: one thread runs them all
     consensus = bool(np.any(packed.ci[:, L.I_FLAW] == 1))
-    split = nb == 1 and n_threads > 1 and max(len(lv) for lv in levels) > 1 and not consensus
+    split = nb == 1 and n_threads > 1 and len(split_groups(levels, n_threads)) > 1 and not consensus
     use_lanes = _use_lanes(packed, lanes)  # (a split run has several vehicles: never on the lanes)
     done = None
     if split:
@@ -412,7 +412,14 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     nv = packed.x0.shape[1]
     ci = packed.ci
     chunk = max(1, min(chunk_steps, -(-n // SPLIT_CHUNKS)))
-    leaders = sorted({int(j) for j in ci[:, L.I_LEADER] if j >= 0})
+    member_lists = split_groups(levels, n_threads)
+    group_of = np.full(nv, -1)
+    for g, members in enumerate(member_lists):
+        group_of[members] = g
+    # the leaders a group replays from the tape: those another group simulates (the only ones written to it)
+    outside = [sorted({int(ci[i, L.I_LEADER]) for i in members if ci[i, L.I_LEADER] >= 0
+                       and group_of[ci[i, L.I_LEADER]] != g}) for g, members in enumerate(member_lists)]
+    leaders = sorted(set().union(*outside))
     tslot = np.full(nv, -1, dtype=np.int64)
     tslot[leaders] = np.arange(len(leaders))
     row_bytes = 4 * len(leaders) * L.NT * 8
@@ -422,19 +429,15 @@ def _run_split(packed: Packed, sim, rec_state, rec_aux, levels, n_threads, chunk
     run = _initial(packed)
     status, summ = run.status, run.summary
     full_active = _active_states(ci, packed.law)
-    group_of = np.full(nv, -1)
     groups = []
-    for members in split_groups(levels, n_threads):
+    for g, members in enumerate(member_lists):
         role = np.full(nv, L.R_SKIP, dtype=np.int64)
         role[members] = L.R_RUN
-        outside = [int(ci[i, L.I_LEADER]) for i in members if ci[i, L.I_LEADER] >= 0
-                   and role[ci[i, L.I_LEADER]] != L.R_RUN]  # leaders another group simulates
-        upstream = sorted({int(group_of[j]) for j in outside})
-        role[outside] = L.R_REPLAY
-        group_of[members] = len(groups)
+        role[outside[g]] = L.R_REPLAY
         active = np.where(role == L.R_RUN, full_active, 0).astype(np.int64)
-        groups.append({"members": members, "upstream": upstream, "state": _row(_initial(packed), 0),
-                       "split": Split(active, role, tslot, tape), "scratch": _row(_scratch(1, nv, nrec), 0)})
+        groups.append({"members": members, "upstream": sorted({int(group_of[j]) for j in outside[g]}),
+                       "state": _row(_initial(packed), 0), "split": Split(active, role, tslot, tape),
+                       "scratch": _row(_scratch(1, nv, nrec), 0)})
     for g, gr in enumerate(groups):
         gr["downstream"] = [d for d, other in enumerate(groups) if g in other["upstream"]]
     done = [0] * len(groups)  # steps each group has finished
