@@ -324,7 +324,7 @@ def altitude_error(i, x, xl, rc):
     return xl[L.PZ] - x[L.ALT + L.ALT_ZR] + rc[i, L.REF_DES + 3]
 
 
-@jit_inline
+@jit
 def filtered_output(x, base, lead):
     """The formation output a filter channel at ``base`` (y0, y1) was driven by, to first order:
     ``y0 + (2 zeta / wn) y1`` (``lead = 2 zeta / wn``; the linear filter's input is
@@ -332,7 +332,7 @@ def filtered_output(x, base, lead):
     return x[base + L.FILT_Y0] + lead * x[base + L.FILT_Y1]
 
 
-@jit_inline
+@jit
 def neighbour_state(j, X, ci, g):
     """What a consensus follower receives of neighbour j: ``(x, y, x', y', psi, psi', z, z')``. A vehicle
     without a leader (the root) sends its measured state; a follower its reference pose (6) and its rates,
@@ -353,7 +353,7 @@ def neighbour_state(j, X, ci, g):
     return x[L.POSE], x[L.POSE + 1], vx, vy, psj, w, x[L.PZ], x[L.VZ]
 
 
-@jit_inline
+@jit
 def consensus_update(i, X, ci, g, rc, hi, ai):
     """The consensus formation law of follower i over its neighbours N_i (``I_NBR``), n_i of them.
 
