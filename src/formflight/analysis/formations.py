@@ -46,7 +46,7 @@ def desired_offsets(follower: dict, t) -> np.ndarray:
     a = (follower["lam_x"], follower["lam_y"], follower.get("dz", 0.0))
     c = follower.get("change")
     if not c:
-        return np.broadcast_to(np.array(a, dtype=float), (len(t), 3))
+        return blended_offsets(a, a, math.inf, 1.0, t)
     return blended_offsets(a, (c["lam_x"], c["lam_y"], c.get("dz", 0.0)), c["at"], c["duration"], t)
 
 

@@ -88,9 +88,12 @@ def offset_blend(t, t0, duration):
 
 def blended_offsets(start, end, at: float, duration: float, t) -> np.ndarray:
     """Desired offsets at time(s) ``t`` through a shape change from ``start`` to ``end`` (same length k)
-    from ``at`` over ``duration`` (:func:`offset_blend`, evaluated in Python); shape ``t.shape + (k,)``."""
+    from ``at`` over ``duration`` (:func:`offset_blend`, evaluated in Python; ``at = inf``: no change);
+    shape ``t.shape + (k,)``."""
     t = np.asarray(t, dtype=float)
     a, b = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    if not math.isfinite(at):  # no change: the start, at every time
+        return np.broadcast_to(a, t.shape + a.shape).copy()
     share = np.vectorize(lambda x: offset_blend.__wrapped__(x, at, duration)[0], otypes=[float])(t)
     return a + (b - a) * share[..., None]
 

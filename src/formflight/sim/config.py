@@ -371,25 +371,28 @@ class Scenario:
             raise ConfigError("vehicle", name, f"one of {names}", closest(name, names)) from None
 
     def roots(self) -> tuple[list[int], list[float]]:
-        """For each vehicle: the index of its formation's root and its altitude offset from the root's z_d."""
-        roots, offsets = [], []
+        """For each vehicle: the index of its formation's root and its altitude offset from the root's z_d
+        (its slot's height, :meth:`slots`)."""
+        roots = []
         for v in self.vehicles:
-            seen, cur, dz = {v.name}, v, 0.0
+            seen, cur = {v.name}, v
             while cur.follower is not None:
-                dz += cur.follower.dz
                 cur = self.vehicles[self.index(cur.follower.leader)]
                 if cur.name in seen:
                     raise ConfigError(f"vehicle.{v.name}.follower.leader", v.follower.leader,  # type: ignore[union-attr]
                                       "a leader chain that ends at a vehicle with a reference (found a cycle)")
                 seen.add(cur.name)
             roots.append(self.index(cur.name))
-            offsets.append(dz)
-        return roots, offsets
+        return roots, [float(z) for z in self.slots()[:, 2]]
 
     def neighbours(self) -> list[list[int]]:
         """For each vehicle, the indices of the vehicles a consensus follower listens to (its
         ``neighbours``, else its leader and the vehicles that name it as their leader); empty for the
         others."""
+        followers: dict[str, list[int]] = {}
+        for j, w in enumerate(self.vehicles):
+            if w.follower is not None:
+                followers.setdefault(w.follower.leader, []).append(j)
         out = []
         for v in self.vehicles:
             f = v.follower
@@ -398,8 +401,7 @@ class Scenario:
             elif f.neighbours:
                 out.append([self.index(n) for n in f.neighbours])
             else:
-                out.append([self.index(f.leader)] + [j for j, w in enumerate(self.vehicles)
-                                                     if w.follower is not None and w.follower.leader == v.name])
+                out.append([self.index(f.leader)] + followers.get(v.name, []))
         return out
 
     def change_window(self) -> tuple[float, float] | None:

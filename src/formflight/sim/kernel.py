@@ -376,29 +376,26 @@ def consensus_update(i, X, ci, g, rc, hi, ai):
     psr = x[L.POSE + 2]
     c = math.cos(psr)
     s = math.sin(psr)
+    rox, roy = to_inertial_frame(rc[i, L.REF_DES], rc[i, L.REF_DES + 1], c, s)  # R(psi_i) o_i
+    xi_x = x[L.POSE] - rox
+    xi_y = x[L.POSE + 1] - roy
+    zi = x[L.ALT + L.ALT_ZR] - rc[i, L.REF_DES + 2]
     n = 0
     sw = 0.0
     dpsi = 0.0
-    for q in range(L.MAX_NEIGHBOURS):
-        j = ci[i, L.I_NBR + q]
-        if j < 0:
-            break
-        n += 1
-        _, _, _, _, psj, wj, _, _ = neighbour_state(j, X, ci, g)
-        dpsi += psj - psr
-        sw += wj + gi[L.G_CM + 2] * (psj - psr)
-    w = sw / n
-    xi_x, xi_y, _, _ = slot_centre(x[L.POSE], x[L.POSE + 1], 0.0, 0.0, 0.0, c, s, rc[i, L.REF_DES],
-                                   rc[i, L.REF_DES + 1], 0.0, 0.0)
-    zi = x[L.ALT + L.ALT_ZR] - rc[i, L.REF_DES + 2]
     svx = 0.0
     svy = 0.0
     dx = 0.0
     dy = 0.0
     svz = 0.0
-    for q in range(n):
+    for q in range(L.MAX_NEIGHBOURS):
         j = ci[i, L.I_NBR + q]
+        if j < 0:
+            break
+        n += 1
         pjx, pjy, vjx, vjy, psj, wj, pjz, vjz = neighbour_state(j, X, ci, g)
+        dpsi += psj - psr
+        sw += wj + gi[L.G_CM + 2] * (psj - psr)
         px, py, vx, vy = slot_centre(pjx, pjy, vjx, vjy, wj, math.cos(psj), math.sin(psj), rc[j, L.REF_DES],
                                      rc[j, L.REF_DES + 1], rc[j, L.REF_DES_RATE], rc[j, L.REF_DES_RATE + 1])
         dx += px - xi_x
@@ -406,9 +403,8 @@ def consensus_update(i, X, ci, g, rc, hi, ai):
         svx += vx + gi[L.G_CM] * (px - xi_x)
         svy += vy + gi[L.G_CM + 1] * (py - xi_y)
         svz += vjz - rc[j, L.REF_DES_RATE + 2] + gi[L.G_CZ] * (pjz - rc[j, L.REF_DES + 2] - zi)
+    w = sw / n
     # d/dt (R(psi_i) o_i) = w J R o_i + R o_i'
-    rox = c * rc[i, L.REF_DES] - s * rc[i, L.REF_DES + 1]
-    roy = s * rc[i, L.REF_DES] + c * rc[i, L.REF_DES + 1]
     dox, doy = to_inertial_frame(rc[i, L.REF_DES_RATE], rc[i, L.REF_DES_RATE + 1], c, s)
     hi[L.H_UM], hi[L.H_UM + 1] = to_body_frame(svx / n - w * roy + dox, svy / n + w * rox + doy, c, s)
     hi[L.H_UM + 2] = w

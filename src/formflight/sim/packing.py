@@ -250,7 +250,6 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
     g[..., L.G_CHANGE_AT] = np.inf
     g[..., L.G_CHANGE_FOR] = 1.0
     for b, s in enumerate(scenarios):
-        _, offsets = s.roots()
         window = s.change_window()
         before, after = s.slots(), s.slots(after=True)
         for i, v in enumerate(s.vehicles):
@@ -275,7 +274,7 @@ def pack(scenarios: Sequence[Scenario]) -> Packed:
                     row[L.G_DES:L.G_DES + 4] = (*before[i], fs.dz)
                     row[L.G_DES_TO:L.G_DES_TO + 4] = (*after[i], to.dz)
                 else:  # lam_d, its height above the root, and above its leader
-                    row[L.G_DES:L.G_DES + 4] = (fs.lam_x, fs.lam_y, offsets[i], fs.dz)
+                    row[L.G_DES:L.G_DES + 4] = (fs.lam_x, fs.lam_y, before[i, 2], fs.dz)
                     row[L.G_DES_TO:L.G_DES_TO + 4] = (to.lam_x, to.lam_y, after[i, 2], to.dz)
                 if window is not None:
                     row[L.G_CHANGE_AT], row[L.G_CHANGE_FOR] = window

@@ -208,7 +208,7 @@ def reproduce(out: Path, sensitivity: bool = True, log: Callable[[str], None] = 
         rob_rows = run_robustness(cf)
         write_robustness(rob_rows, cf, tmp / "robustness")
         log("leader-follower against consensus ...")
-        law_rows = formation_law_rows(tmp / "metrics")
+        law_rows = formation_law_rows(tmp / "metrics", {"paper-formation": e2_doc})  # experiment 2 as run above
         text = _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sens_rows, e2_doc,
                        time.perf_counter() - t_start, (win1, win2), tsm_rows, limited)
         text += _robustness_section(rob_rows)
@@ -479,16 +479,21 @@ CONSENSUS_CASES = (
 )
 
 
-def formation_law_rows(metrics_dir: Path | None = None) -> list[list[Any]]:
+def formation_law_rows(metrics_dir: Path | None = None, as_shipped: dict[str, dict] | None = None) -> list[list[Any]]:
     """Each case of :data:`CONSENSUS_CASES` under the paper's leader-follower law and under consensus (the
     same shape, disturbances and gains ``c_m``): per run the worst follower's measured formation error
     (x-y, steady window), its convergence time, the largest link amplification down a chain and the
-    closest approach of two vehicles. Writes each run's metrics into ``metrics_dir`` where given."""
+    closest approach of two vehicles. Writes each run's metrics into ``metrics_dir`` where given.
+    ``as_shipped``: the metrics of scenarios already run as shipped (their leader-follower run), by name."""
     rows = []
+    known = as_shipped or {}
     for name, consensus in CONSENSUS_CASES:
         for law, overrides in (("leader-follower", {}), ("consensus", consensus)):
-            sf = load(name, overrides)
-            doc = study_metrics(run_study(sf), sf)
+            if not overrides and name in known:
+                doc = known[name]
+            else:
+                sf = load(name, overrides)
+                doc = study_metrics(run_study(sf), sf)
             if metrics_dir is not None:
                 dump_json(metrics_dir / f"{name}.{law}.json", doc)
             run = doc["runs"][0]
