@@ -239,3 +239,12 @@ def test_without_pycc_warmup_and_runs_go_on(tmp_path):
             "print(r.status, bool(np.all(np.isfinite(u))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
     assert out.returncode == 0 and out.stdout.strip() == "ok True", out.stderr
+
+
+def test_the_build_precompiles_every_entry_point_once():
+    """build.build compiles the JIT's entry points in parallel processes first (formflight.build.PRECOMPILE),
+    the module's compilation then takes them from numba's cache: every entry is in exactly one part."""
+    from formflight import build
+
+    names = [n for part in build.PRECOMPILE.values() for n in part]
+    assert sorted(names) == sorted(build.entry_signatures()) == sorted(build.entry_targets())

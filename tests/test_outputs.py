@@ -241,3 +241,21 @@ def test_a_signal_whose_exception_surfaces_as_another_still_exits_with_its_statu
     assert res.exit_code == 128 + sig, res.output
     assert "nothing was left behind" in res.output and "internal error" not in res.output
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_a_background_call_returns_its_value_and_raises_its_error():
+    """The reproduction's second process (formflight.study.report.Background): the value comes back
+    through the pipe; an error in the process is raised in the caller with the process's traceback
+    (a failing robustness study would otherwise hang the report or vanish); stop() ends a running one."""
+    import math
+    import time
+
+    from formflight.study.report import Background
+
+    assert Background(math.sqrt, 4.0).result() == 2.0
+    with pytest.raises(RuntimeError, match="math domain error"):
+        Background(math.sqrt, -1.0).result()
+    sleeper = Background(time.sleep, 60.0)
+    t0 = time.perf_counter()
+    sleeper.stop()
+    assert not sleeper._proc.is_alive() and time.perf_counter() - t0 < 30.0

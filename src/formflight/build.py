@@ -93,6 +93,28 @@ def entry_signatures() -> dict:
             "tracking_step": types.void(f8, f8, _bundle_type("Stepwise"), _bundle_type("Inputs"))}
 
 
+#: The entry points compiled by numba's JIT ahead of the module's compilation, a process each
+#: (:func:`build`): the lanes' one alone takes about as long as the other three together.
+PRECOMPILE = {"scalar": ("run_one", "run_range", "tracking_step"), "lanes": ("run_range_lanes",)}
+
+
+def entry_targets() -> dict:
+    """The jitted functions the module's entry points call, by entry name."""
+    from .sim import kernel as K
+    from .sim import lanes
+
+    return {"run_one": K.run_one, "run_range": K.run_range, "tracking_step": K.tracking_step,
+            "run_range_lanes": lanes.run_range_lanes}
+
+
+def precompile(part: str) -> None:
+    """Compile the entry points of ``part`` (:data:`PRECOMPILE`) with numba's JIT for their module
+    signatures, into numba's cache (the build's own, ``NUMBA_CACHE_DIR``)."""
+    targets, signatures = entry_targets(), entry_signatures()
+    for name in PRECOMPILE[part]:
+        targets[name].compile(signatures[name].args)
+
+
 class Unavailable(RuntimeError):
     """numba cannot build the module here (no ``numba.pycc``, or not the compiler hook it needs)."""
 
@@ -121,6 +143,7 @@ def build(dest: Path | None = None, *, timeout: float = 1800.0) -> Path:
     """
     dest = Path(dest) if dest is not None else loader.writable_target()
     dest.mkdir(parents=True, exist_ok=True)
+    t_end = time.monotonic() + timeout
     with tempfile.TemporaryDirectory(prefix="formflight-aot-") as tmp:
         env = dict(os.environ)
         # an empty numba cache: numba checks a cached function against its own source file only, so
@@ -129,8 +152,19 @@ def build(dest: Path | None = None, *, timeout: float = 1800.0) -> Path:
         env["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba-cache")
         package_parent = str(loader.PACKAGE_DIR.parent)
         env["PYTHONPATH"] = os.pathsep.join([package_parent] + [p for p in [env.get("PYTHONPATH")] if p])
+        # the JIT's compilation of the entry points, which the module's takes up from that cache, in
+        # processes of their own, one per part and core (numba compiles on one thread)
+        parts = [subprocess.Popen([sys.executable, "-m", "formflight.build", "--precompile", part], env=env,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                 for part in (PRECOMPILE if (os.cpu_count() or 1) > 1 else ())]
+        for part in parts:  # a part that fails leaves its functions to the module's own compilation
+            try:
+                part.communicate(timeout=max(1.0, t_end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                part.kill()
+                part.communicate()
         proc = subprocess.run([sys.executable, "-m", "formflight.build", "--out", str(dest), "--work", tmp], env=env,
-                              capture_output=True, text=True, timeout=timeout)
+                              capture_output=True, text=True, timeout=max(1.0, t_end - time.monotonic()))
     if proc.returncode == EXIT_UNAVAILABLE:
         last = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "numba cannot build the module here"
         raise Unavailable(last.removeprefix("formflight: "))
@@ -172,9 +206,6 @@ def _compile(work: Path) -> tuple[Path, str]:
     """Compile the module into ``work``; returns its path and the CPU it was compiled for."""
     import llvmlite.binding as llb
 
-    from .sim import kernel as K
-    from .sim import lanes
-
     CC, pycc_compiler, flags_class = _pycc()
 
     class GilFreeFlags(flags_class):
@@ -188,8 +219,7 @@ def _compile(work: Path) -> tuple[Path, str]:
     cc = CC(loader.MODULE, source_module=__name__)
     cc.output_dir = str(work)
     cc.target_cpu = llb.get_host_cpu_name()  # as the JIT (pycc's default is a generic x86-64)
-    targets = {"run_one": K.run_one, "run_range": K.run_range, "tracking_step": K.tracking_step,
-               "run_range_lanes": lanes.run_range_lanes}
+    targets = entry_targets()
     for name, signature in entry_signatures().items():
         cc.export(name, signature)(_entry(name, targets[name], len(signature.args)))
     pycc_compiler.Flags = GilFreeFlags  # for this process's one compilation (see the module docstring)
@@ -261,12 +291,18 @@ def stepper_outputs(steps: int = 300):
 
 def main(argv: list[str] | None = None) -> int:
     """The build process (see :func:`build`), arguments ``--out DIR [--work TMP]``: compile, verify,
-    then move the module into DIR. Exit status 0 built, :data:`EXIT_UNAVAILABLE` where numba cannot
+    then move the module into DIR; or ``--precompile PART`` (:func:`precompile`) alone. Exit status 0 built, :data:`EXIT_UNAVAILABLE` where numba cannot
     build it here (one line on stderr)."""
     ap = argparse.ArgumentParser(prog="python -m formflight.build", description="Build the kernel module.")
-    ap.add_argument("--out", required=True, type=Path)
+    ap.add_argument("--out", type=Path)
     ap.add_argument("--work", type=Path, default=None)
+    ap.add_argument("--precompile", choices=sorted(PRECOMPILE), help="only compile this part with the JIT (build)")
     a = ap.parse_args(argv)
+    if a.precompile:
+        precompile(a.precompile)
+        return 0
+    if a.out is None:
+        ap.error("--out is required")
     t0 = time.perf_counter()
     sources = loader.kernel_sources()
     digest = loader.source_digest()  # of the sources as they are compiled now, not as they may be after the build

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import multiprocessing
 import platform
 import time
 from collections.abc import Callable
@@ -100,121 +101,201 @@ def reproduce(out: Path, sensitivity: bool = True, log: Callable[[str], None] = 
     with ``force``, replaced whole); returns (claims, any run diverged)."""
     t_start = time.perf_counter()
     with staging(out, force) as tmp:
-        written: list[Path] = []
-        diverged = False
-        # ------------------------------------------------------------ experiment 1 under each rule
-        e1 = load("paper-circle")
-        e1_runs: dict[str, list[dict]] = {}
-        e1_studies = {}
-        for rule in RULES:
-            log(f"experiment 1, baseline rule {rule} ...")
-            st = run_study(e1, rule)
-            e1_studies[rule] = st
-            doc = study_metrics(st, e1)
-            e1_runs[rule] = doc["runs"]
-            dump_json(tmp / "metrics" / f"paper-circle.{rule}.json", doc)
-            diverged |= any(not r.ok for r in st.results.values())
-        main = e1_studies["equal-gains"]
-        log("experiment 1, TSM as written (no boundary layer) ...")
-        tsm_rows = _tsm_rows(e1, main)
-        study_figures(main, e1, tmp / "figures", written, prefix="e1_")
-        tabs = T.paper_tables(e1_runs["equal-gains"], "uav")
-        T.write(tabs, tmp / "tables", written)
-        # ------------------------------------------------------------ experiment 1 disturbed, observer on/off
-        log("experiment 1 under a constant 0.5 disturbance, observer on and off ...")
-        e1d = load("paper-circle-disturbed")
-        e1d_on = run_study(e1d)
-        e1d_off = run_study(load("paper-circle-disturbed", {"vehicle.uav.controller.use_observer": False}))
-        dump_json(tmp / "metrics" / "paper-circle-disturbed.json", study_metrics(e1d_on, e1d))
-        study_figures(e1d_on, e1d, tmp / "figures", written, prefix="e1d_")
-        dist_rows = []
-        for lab in e1d_on.results:
-            row = [lab]
-            for st in (e1d_on, e1d_off):
-                m = ev.vehicle_metrics(st.results[lab], "uav", e1d.analysis)
-                row += [max((x if x is not None else math.inf) for x in m["position"]["convergence_time"].values()),
-                        m["position"]["steady_state"]["norm_max"]]
-            dist_rows.append(row)
-        # ------------------------------------------------------------ experiment 2
-        log("experiment 2 (formation, Table 6) ...")
-        e2 = load("paper-formation")
-        e2_st = run_study(e2)
-        e2_doc = study_metrics(e2_st, e2)
-        dump_json(tmp / "metrics" / "paper-formation.json", e2_doc)
-        study_figures(e2_st, e2, tmp / "figures", written, prefix="e2_")
-        diverged |= any(not r.ok for r in e2_st.results.values())
-        # ------------------------------------------------------------ as written vs boundary bands
-        log("boundary bands ...")
-        e1b = run_study(load("paper-circle", {"compare": ["nststsm"], "vehicle.uav.controller.bands": "recommended"}))
-        bset = {f"vehicle.{n}.controller.bands": "recommended" for n in ("leader", "follower1", "follower2")}
-        bset.update({f"vehicle.{n}.follower.gains.band": FORMATION_BAND for n in ("follower1", "follower2")})
-        e2b = run_study(load("paper-formation", bset))
-        win1 = tuple(e1.analysis["chatter_window"])
-        win2 = tuple(e2.analysis["chatter_window"])
-        band_rows = [_chatter_row("E1 as written", main.results["nststsm"], "uav", win1),
-                     _chatter_row("E1 with bands", e1b.results["nststsm"], "uav", win1)]
-        r2a, r2b = e2_st.results[e2_st.variants[0].label], e2b.results[e2b.variants[0].label]
-        for v in r2a.vehicles:
-            band_rows.append(_chatter_row("E2 as written", r2a, v, win2))
-        for v in r2b.vehicles:
-            band_rows.append(_chatter_row("E2 with bands", r2b, v, win2))
-        e2b_doc = study_metrics(e2b, e2)
-        dump_json(tmp / "metrics" / "paper-formation.bands.json", e2b_doc)
-        # ------------------------------------------------------------ claims
-        claims = C.evaluate(e1_runs, e2_doc["runs"])
-        dump_json(tmp / "claims.json", claims)
-        # ------------------------------------------------------------ with the actuators a vehicle has
-        log("both experiments with actuator limits ...")
-        e1l = load("paper-circle", actuator_limits(e1))
-        e1l_runs = {}
-        for rule in RULES:
-            st = run_study(e1l, rule)
-            e1l_runs[rule] = study_metrics(st, e1l)["runs"]
-        e2l = load("paper-formation", actuator_limits(e2))
-        e2l_doc = study_metrics(run_study(e2l), e2l)
-        dump_json(tmp / "metrics" / "paper-circle.limited.json", {"runs": e1l_runs})
-        dump_json(tmp / "metrics" / "paper-formation.limited.json", e2l_doc)
-        claims_limited = C.evaluate(e1l_runs, e2l_doc["runs"])
-        dump_json(tmp / "claims.limited.json", claims_limited)
-        limited = (e1l, e2l, claims_limited, e1l_runs, e2l_doc)
-        # ------------------------------------------------------------ sensitivity
-        sens_rows: list[list[Any]] = []
-        if sensitivity:
-            log("sensitivity to the step and the command filter ...")
-            grid = [(dt, 100.0) for dt in SENS_DT] + [(5e-4, wn) for wn in SENS_WN if wn != 100.0]
-            for dt, wn in grid:
-                ov = {"sim.dt": dt, "sim.command_filter.wn": wn}
-                s1 = run_study(load("paper-circle", ov))
-                s2 = run_study(load("paper-formation", ov))
-                r1 = [ev.run_metrics(lab, r, e1.analysis) for lab, r in s1.results.items()]
-                r2 = [ev.run_metrics(lab, r, e2.analysis) for lab, r in s2.results.items()]
-                c = {x["id"]: x for x in C.evaluate({"equal-gains": r1}, r2)}
-                nst = {x["label"]: x for x in r1}["nststsm"]
-                res1 = s1.results["nststsm"]
-                u2p2p = float(np.ptp(res1.signal("torques", "uav")[res1.time >= e1.analysis["steady_window"][0], 0]))
-                sens_rows.append([dt, wn, C.t_conv(nst, "uav"), C.ss_pos(nst, "uav"), u2p2p,
-                                  c["E1-faster-than-STSM-20pct"]["measured"], c["E1-steady-error-50pct-below-FNTSM"]["measured"],
-                                  max(c["E2-followers-converge-5s"]["measured"].values()),
-                                  max(c["E2-observer-converges-0.5s"]["measured"].values(), default=None),
-                                  max(c["abstract-formation-steady-error-0.01"]["measured"].values()),
-                                  "ok" if all(r.ok for r in list(s1.results.values()) + list(s2.results.values()))
-                                  else "diverged"])
-        # ------------------------------------------------------------ report
-        # ------------------------------------------------------------ robustness (beyond the paper)
-        log("robustness study of crazyflie-circle ...")
-        from .robustness import run_robustness, write_robustness
-
-        cf = load("crazyflie-circle")
-        rob_rows = run_robustness(cf)
-        write_robustness(rob_rows, cf, tmp / "robustness")
-        log("leader-follower against consensus ...")
-        law_rows = formation_law_rows(tmp / "metrics", {"paper-formation": e2_doc})  # experiment 2 as run above
-        text = _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sens_rows, e2_doc,
-                       time.perf_counter() - t_start, (win1, win2), tsm_rows, limited)
-        text += _robustness_section(rob_rows)
-        text += _formation_law_section(law_rows)
-        (tmp / "REPORT.md").write_text(text)
+        # the robustness study (beyond the paper) shares nothing with the rest: it flies in a process
+        # of its own meanwhile, and the report waits for its rows at the end
+        log("robustness study of crazyflie-circle (in a second process, meanwhile) ...")
+        robustness = Background(robustness_outputs, tmp / "robustness")
+        try:
+            claims, diverged = _reproduce_in(tmp, robustness, sensitivity, log, t_start)
+        finally:
+            robustness.stop()
     return claims, diverged
+
+
+def _reproduce_in(tmp: Path, robustness: Background, sensitivity: bool, log: Callable[[str], None],
+                  t_start: float) -> tuple[list[dict], bool]:
+    """The body of :func:`reproduce`, writing into the staging folder ``tmp``."""
+    written: list[Path] = []
+    diverged = False
+    # ------------------------------------------------------------ experiment 1 under each rule
+    e1 = load("paper-circle")
+    e1_runs: dict[str, list[dict]] = {}
+    e1_studies = {}
+    for rule in RULES:
+        log(f"experiment 1, baseline rule {rule} ...")
+        st = run_study(e1, rule)
+        e1_studies[rule] = st
+        doc = study_metrics(st, e1)
+        e1_runs[rule] = doc["runs"]
+        dump_json(tmp / "metrics" / f"paper-circle.{rule}.json", doc)
+        diverged |= any(not r.ok for r in st.results.values())
+    main = e1_studies["equal-gains"]
+    log("experiment 1, TSM as written (no boundary layer) ...")
+    tsm_rows = _tsm_rows(e1, main)
+    study_figures(main, e1, tmp / "figures", written, prefix="e1_")
+    tabs = T.paper_tables(e1_runs["equal-gains"], "uav")
+    T.write(tabs, tmp / "tables", written)
+    # ------------------------------------------------------------ experiment 1 disturbed, observer on/off
+    log("experiment 1 under a constant 0.5 disturbance, observer on and off ...")
+    e1d = load("paper-circle-disturbed")
+    e1d_on = run_study(e1d)
+    e1d_off = run_study(load("paper-circle-disturbed", {"vehicle.uav.controller.use_observer": False}))
+    dump_json(tmp / "metrics" / "paper-circle-disturbed.json", study_metrics(e1d_on, e1d))
+    study_figures(e1d_on, e1d, tmp / "figures", written, prefix="e1d_")
+    dist_rows = []
+    for lab in e1d_on.results:
+        row = [lab]
+        for st in (e1d_on, e1d_off):
+            m = ev.vehicle_metrics(st.results[lab], "uav", e1d.analysis)
+            row += [max((x if x is not None else math.inf) for x in m["position"]["convergence_time"].values()),
+                    m["position"]["steady_state"]["norm_max"]]
+        dist_rows.append(row)
+    # ------------------------------------------------------------ experiment 2
+    log("experiment 2 (formation, Table 6) ...")
+    e2 = load("paper-formation")
+    e2_st = run_study(e2)
+    e2_doc = study_metrics(e2_st, e2)
+    dump_json(tmp / "metrics" / "paper-formation.json", e2_doc)
+    study_figures(e2_st, e2, tmp / "figures", written, prefix="e2_")
+    diverged |= any(not r.ok for r in e2_st.results.values())
+    # ------------------------------------------------------------ as written vs boundary bands
+    log("boundary bands ...")
+    e1b = run_study(load("paper-circle", {"compare": ["nststsm"], "vehicle.uav.controller.bands": "recommended"}))
+    bset = {f"vehicle.{n}.controller.bands": "recommended" for n in ("leader", "follower1", "follower2")}
+    bset.update({f"vehicle.{n}.follower.gains.band": FORMATION_BAND for n in ("follower1", "follower2")})
+    e2b = run_study(load("paper-formation", bset))
+    win1 = tuple(e1.analysis["chatter_window"])
+    win2 = tuple(e2.analysis["chatter_window"])
+    band_rows = [_chatter_row("E1 as written", main.results["nststsm"], "uav", win1),
+                 _chatter_row("E1 with bands", e1b.results["nststsm"], "uav", win1)]
+    r2a, r2b = e2_st.results[e2_st.variants[0].label], e2b.results[e2b.variants[0].label]
+    for v in r2a.vehicles:
+        band_rows.append(_chatter_row("E2 as written", r2a, v, win2))
+    for v in r2b.vehicles:
+        band_rows.append(_chatter_row("E2 with bands", r2b, v, win2))
+    e2b_doc = study_metrics(e2b, e2)
+    dump_json(tmp / "metrics" / "paper-formation.bands.json", e2b_doc)
+    # ------------------------------------------------------------ claims
+    claims = C.evaluate(e1_runs, e2_doc["runs"])
+    dump_json(tmp / "claims.json", claims)
+    # ------------------------------------------------------------ with the actuators a vehicle has
+    log("both experiments with actuator limits ...")
+    e1l = load("paper-circle", actuator_limits(e1))
+    e1l_runs = {}
+    for rule in RULES:
+        st = run_study(e1l, rule)
+        e1l_runs[rule] = study_metrics(st, e1l)["runs"]
+    e2l = load("paper-formation", actuator_limits(e2))
+    e2l_doc = study_metrics(run_study(e2l), e2l)
+    dump_json(tmp / "metrics" / "paper-circle.limited.json", {"runs": e1l_runs})
+    dump_json(tmp / "metrics" / "paper-formation.limited.json", e2l_doc)
+    claims_limited = C.evaluate(e1l_runs, e2l_doc["runs"])
+    dump_json(tmp / "claims.limited.json", claims_limited)
+    limited = (e1l, e2l, claims_limited, e1l_runs, e2l_doc)
+    # ------------------------------------------------------------ sensitivity
+    sens_rows: list[list[Any]] = []
+    if sensitivity:
+        log("sensitivity to the step and the command filter ...")
+        grid = [(dt, 100.0) for dt in SENS_DT] + [(5e-4, wn) for wn in SENS_WN if wn != 100.0]
+        for dt, wn in grid:
+            ov = {"sim.dt": dt, "sim.command_filter.wn": wn}
+            s1 = run_study(load("paper-circle", ov))
+            s2 = run_study(load("paper-formation", ov))
+            r1 = [ev.run_metrics(lab, r, e1.analysis) for lab, r in s1.results.items()]
+            r2 = [ev.run_metrics(lab, r, e2.analysis) for lab, r in s2.results.items()]
+            c = {x["id"]: x for x in C.evaluate({"equal-gains": r1}, r2)}
+            nst = {x["label"]: x for x in r1}["nststsm"]
+            res1 = s1.results["nststsm"]
+            u2p2p = float(np.ptp(res1.signal("torques", "uav")[res1.time >= e1.analysis["steady_window"][0], 0]))
+            sens_rows.append([dt, wn, C.t_conv(nst, "uav"), C.ss_pos(nst, "uav"), u2p2p,
+                              c["E1-faster-than-STSM-20pct"]["measured"], c["E1-steady-error-50pct-below-FNTSM"]["measured"],
+                              max(c["E2-followers-converge-5s"]["measured"].values()),
+                              max(c["E2-observer-converges-0.5s"]["measured"].values(), default=None),
+                              max(c["abstract-formation-steady-error-0.01"]["measured"].values()),
+                              "ok" if all(r.ok for r in list(s1.results.values()) + list(s2.results.values()))
+                              else "diverged"])
+    # ------------------------------------------------------------ report
+    log("leader-follower against consensus ...")
+    law_rows = formation_law_rows(tmp / "metrics", {"paper-formation": e2_doc})  # experiment 2 as run above
+    rob_rows = robustness.result()
+    text = _report(e1, e2, e1_studies, e1_runs, tabs, dist_rows, band_rows, claims, sens_rows, e2_doc,
+                   time.perf_counter() - t_start, (win1, win2), tsm_rows, limited)
+    text += _robustness_section(rob_rows)
+    text += _formation_law_section(law_rows)
+    (tmp / "REPORT.md").write_text(text)
+    return claims, diverged
+
+
+def robustness_outputs(out: Path) -> list:
+    """The robustness study of ``crazyflie-circle`` (:mod:`formflight.study.robustness`), its outputs
+    written into ``out``; returns its rows."""
+    from .robustness import run_robustness, write_robustness
+
+    cf = load("crazyflie-circle")
+    rows = run_robustness(cf)
+    write_robustness(rows, cf, out)
+    return rows
+
+
+def _child(fn: Callable, args: tuple, conn) -> None:
+    """A :class:`Background` process's body: ``fn(*args)`` sent back, or its error's text."""
+    import traceback
+
+    try:
+        conn.send(("value", fn(*args)))
+    except BaseException:  # sent back to be raised in the parent
+        conn.send(("error", traceback.format_exc()))
+    finally:
+        conn.close()
+
+
+class Background:
+    """``fn(*args)`` evaluated in a new process meanwhile (``spawn``: none of this one's threads or
+    state carried over; ``fn`` a module-level function), or here at once where no process can be
+    started.
+
+    Parameters
+    ----------
+    fn : callable
+        A function importable by its module and name; its value must pickle.
+    *args
+        Its arguments (they must pickle).
+    """
+
+    def __init__(self, fn: Callable, *args: Any):
+        ctx = multiprocessing.get_context("spawn")
+        self._value: Any = None
+        self._proc = None
+        try:
+            self._conn, child = ctx.Pipe(duplex=False)
+            self._proc = ctx.Process(target=_child, args=(fn, args, child), daemon=True)
+            self._proc.start()
+            child.close()
+        except OSError:
+            self._proc = None
+            self._value = fn(*args)
+
+    def result(self) -> Any:
+        """The function's value (waits for the process); its error raised here as a RuntimeError
+        carrying the process's traceback."""
+        if self._proc is None:
+            return self._value
+        try:
+            kind, value = self._conn.recv()
+        except EOFError:
+            self._proc.join()
+            raise RuntimeError(f"the background process ended without a result "
+                               f"(exit status {self._proc.exitcode})") from None
+        self._proc.join()
+        if kind == "error":
+            raise RuntimeError(f"the background process failed:\n{value}")
+        return value
+
+    def stop(self) -> None:
+        """End the process if it is still running (the caller failed meanwhile)."""
+        if self._proc is not None and self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join()
 
 
 def _table(header: list[str], rows: list[list[Any]]) -> str:
