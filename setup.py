@@ -25,7 +25,8 @@ class BuildKernel(build_ext):
         try:
             from formflight import build
 
-            path = build.build(dest)
+            # in place (an editable install): the package runs from here, so numba's cache is filled too
+            path = build.build(dest, fill_jit_cache=bool(self.inplace))
             print(f"formflight: ahead-of-time kernel built: {path}")
         except Exception as err:  # the package works without it (build.Unavailable: numba cannot build it here)
             for stale in dest.glob("_kernel_aot*"):  # an earlier build's, left in build/: not shipped

@@ -109,7 +109,14 @@ def entry_targets() -> dict:
 
 def precompile(part: str) -> None:
     """Compile the entry points of ``part`` (:data:`PRECOMPILE`) with numba's JIT for their module
-    signatures, into numba's cache (the build's own, ``NUMBA_CACHE_DIR``)."""
+    signatures, into numba's cache (the build's own, ``NUMBA_CACHE_DIR``); ``part = "flight"``: the
+    full rigid body's loop, by a short flight of ``crazyflie-circle``."""
+    if part == "flight":
+        from .scenarios.files import load
+        from .sim import engine
+
+        engine.simulate(load("crazyflie-circle", {"sim.t_final": 0.01}).scenario)
+        return
     targets, signatures = entry_targets(), entry_signatures()
     for name in PRECOMPILE[part]:
         targets[name].compile(signatures[name].args)
@@ -119,7 +126,7 @@ class Unavailable(RuntimeError):
     """numba cannot build the module here (no ``numba.pycc``, or not the compiler hook it needs)."""
 
 
-def build(dest: Path | None = None, *, timeout: float = 1800.0) -> Path:
+def build(dest: Path | None = None, *, timeout: float = 1800.0, fill_jit_cache: bool = False) -> Path:
     """Build the module into ``dest`` in a fresh Python process and return its path.
 
     Parameters
@@ -128,6 +135,10 @@ def build(dest: Path | None = None, *, timeout: float = 1800.0) -> Path:
         The folder (default :func:`formflight.sim.loader.writable_target`).
     timeout : float
         Seconds the build may take.
+    fill_jit_cache : bool
+        Also compile what the module does not hold (the full rigid body's loop,
+        :func:`formflight.sim.flight.fly`) into numba's own cache meanwhile, in a process of its own:
+        for a package that runs from where it is built (an editable install, ``formflight warmup``).
 
     Returns
     -------
@@ -154,17 +165,30 @@ def build(dest: Path | None = None, *, timeout: float = 1800.0) -> Path:
         env["PYTHONPATH"] = os.pathsep.join([package_parent] + [p for p in [env.get("PYTHONPATH")] if p])
         # the JIT's compilation of the entry points, which the module's takes up from that cache, in
         # processes of their own, one per part and core (numba compiles on one thread)
-        parts = [subprocess.Popen([sys.executable, "-m", "formflight.build", "--precompile", part], env=env,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-                 for part in (PRECOMPILE if (os.cpu_count() or 1) > 1 else ())]
-        for part in parts:  # a part that fails leaves its functions to the module's own compilation
-            try:
-                part.communicate(timeout=max(1.0, t_end - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                part.kill()
-                part.communicate()
-        proc = subprocess.run([sys.executable, "-m", "formflight.build", "--out", str(dest), "--work", tmp], env=env,
-                              capture_output=True, text=True, timeout=max(1.0, t_end - time.monotonic()))
+        def start(part, part_env):
+            return subprocess.Popen([sys.executable, "-m", "formflight.build", "--precompile", part], env=part_env,
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+        def finish(procs):  # a part that fails leaves its functions to the module's compilation (or to first use)
+            for part in procs:
+                try:
+                    part.wait(timeout=max(1.0, t_end - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    part.kill()
+                    part.wait()
+
+        # the flight loop into numba's cache where the package runs (the environment as given)
+        own_cache = dict(env, NUMBA_CACHE_DIR=os.environ["NUMBA_CACHE_DIR"]) if "NUMBA_CACHE_DIR" in os.environ \
+            else {k: v for k, v in env.items() if k != "NUMBA_CACHE_DIR"}
+        aside = [start("flight", own_cache)] if fill_jit_cache else []
+        parts = [start(part, env) for part in (PRECOMPILE if (os.cpu_count() or 1) > 1 else ())]
+        finish(parts)
+        try:
+            proc = subprocess.run([sys.executable, "-m", "formflight.build", "--out", str(dest), "--work", tmp],
+                                  env=env, capture_output=True, text=True,
+                                  timeout=max(1.0, t_end - time.monotonic()))
+        finally:
+            finish(aside)
     if proc.returncode == EXIT_UNAVAILABLE:
         last = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "numba cannot build the module here"
         raise Unavailable(last.removeprefix("formflight: "))
@@ -291,12 +315,12 @@ def stepper_outputs(steps: int = 300):
 
 def main(argv: list[str] | None = None) -> int:
     """The build process (see :func:`build`), arguments ``--out DIR [--work TMP]``: compile, verify,
-    then move the module into DIR; or ``--precompile PART`` (:func:`precompile`) alone. Exit status 0 built, :data:`EXIT_UNAVAILABLE` where numba cannot
-    build it here (one line on stderr)."""
+    then move the module into DIR; or ``--precompile PART`` (:func:`precompile`) alone. Exit status 0
+    built, :data:`EXIT_UNAVAILABLE` where numba cannot build it here (one line on stderr)."""
     ap = argparse.ArgumentParser(prog="python -m formflight.build", description="Build the kernel module.")
     ap.add_argument("--out", type=Path)
     ap.add_argument("--work", type=Path, default=None)
-    ap.add_argument("--precompile", choices=sorted(PRECOMPILE), help="only compile this part with the JIT (build)")
+    ap.add_argument("--precompile", choices=sorted(PRECOMPILE) + ["flight"], help="only compile this part with the JIT (build)")
     a = ap.parse_args(argv)
     if a.precompile:
         precompile(a.precompile)

@@ -507,7 +507,7 @@ def warmup(also_jit: bool, rebuild: bool) -> None:
     k = loader.kernel()
     if k.kind != "aot" or rebuild:
         try:
-            path = build.build()
+            path = build.build(fill_jit_cache=True)
             click.echo(f"ahead-of-time kernel built in {time.perf_counter() - t0:.1f} s: {path}")
         except build.Unavailable as err:
             click.echo(f"formflight: {err}", err=True)
