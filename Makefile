@@ -5,16 +5,26 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 JIT_STAMP := $(VENV)/.jit-warmed
 DOCS_STAMP := $(VENV)/.docs-installed
+DEV_STAMP := $(VENV)/.dev-installed
 
 .PHONY: install test run reproduce bench lint docs clean clean-cache
 
 # --no-build-isolation: the ahead-of-time kernel (setup.py, formflight.sim.loader) is built by the
-# environment's own numba, the one whose JIT the tests compare it with bit for bit
+# environment's own numba, the one whose JIT the tests compare it with bit for bit. The extras a
+# reproduction needs only (`all`); the test tools come with `make test` ($(DEV_STAMP)).
 $(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip 'setuptools>=77' 'numba>=0.59' 'numpy>=1.26'
-	$(PY) -m pip install -q --no-build-isolation -e '.[dev]'
+	$(PY) -m pip install -q --no-build-isolation -e '.[all]'
 	touch $(STAMP)
+
+# an extra alone, read from pyproject.toml: reinstalling the package would rebuild the kernel
+extra_requirements = $(PY) -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['optional-dependencies']['$(1)']))"
+
+$(DEV_STAMP): pyproject.toml | $(STAMP)
+	$(call extra_requirements,dev) > $(VENV)/dev-requirements.txt
+	$(PY) -m pip install -q -r $(VENV)/dev-requirements.txt
+	touch $(DEV_STAMP)
 
 # the tests compare the ahead-of-time kernel with numba's JIT bit for bit: fill numba's cache once
 # (a reproduction runs on the ahead-of-time kernel and does not wait for it)
@@ -24,16 +34,14 @@ $(JIT_STAMP): $(STAMP)
 
 install: $(STAMP)
 
-test: install $(JIT_STAMP)
+test: install $(DEV_STAMP) $(JIT_STAMP)
 	$(PY) -m pytest
 
-lint: install
+lint: install $(DEV_STAMP)
 	$(VENV)/bin/ruff check src tests $(wildcard benchmarks) docs
 
-# the docs extra alone, read from pyproject.toml: reinstalling the package would rebuild the kernel
 $(DOCS_STAMP): pyproject.toml | $(STAMP)
-	$(PY) -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['optional-dependencies']['docs']))" \
-		> $(VENV)/docs-requirements.txt
+	$(call extra_requirements,docs) > $(VENV)/docs-requirements.txt
 	$(PY) -m pip install -q -r $(VENV)/docs-requirements.txt
 	touch $(DOCS_STAMP)
 
