@@ -17,6 +17,11 @@ META = "_kernel_aot.json"  # the module's description, beside it (formflight.sim
 
 
 class BuildKernel(build_ext):
+    def run(self):
+        # (build_ext.run clears inplace while it builds: an editable install sets editable_mode)
+        self.runs_in_place = bool(self.inplace or self.editable_mode)
+        super().run()
+
     def build_extension(self, ext):
         if ext.name != "formflight._kernel_aot":
             return super().build_extension(ext)
@@ -26,7 +31,7 @@ class BuildKernel(build_ext):
             from formflight import build
 
             # in place (an editable install): the package runs from here, so numba's cache is filled too
-            path = build.build(dest, fill_jit_cache=bool(self.inplace))
+            path = build.build(dest, fill_jit_cache=getattr(self, "runs_in_place", False))
             print(f"formflight: ahead-of-time kernel built: {path}")
         except Exception as err:  # the package works without it (build.Unavailable: numba cannot build it here)
             for stale in dest.glob("_kernel_aot*"):  # an earlier build's, left in build/: not shipped

@@ -110,12 +110,17 @@ def entry_targets() -> dict:
 def precompile(part: str) -> None:
     """Compile the entry points of ``part`` (:data:`PRECOMPILE`) with numba's JIT for their module
     signatures, into numba's cache (the build's own, ``NUMBA_CACHE_DIR``); ``part = "flight"``: the
-    full rigid body's loop, by a short flight of ``crazyflie-circle``."""
+    full rigid body's loop, by a short flight of ``crazyflie-circle`` under each law of the robustness
+    study (built-in laws and registered ones compile apart)."""
     if part == "flight":
         from .scenarios.files import load
         from .sim import engine
+        from .study.experiment import with_kind
+        from .study.robustness import LAWS
 
-        engine.simulate(load("crazyflie-circle", {"sim.t_final": 0.01}).scenario)
+        base = load("crazyflie-circle", {"sim.t_final": 0.01}).scenario
+        for law in LAWS:
+            engine.simulate(with_kind(base, law))
         return
     targets, signatures = entry_targets(), entry_signatures()
     for name in PRECOMPILE[part]:
