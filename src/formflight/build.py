@@ -186,10 +186,13 @@ def build(dest: Path | None = None, *, timeout: float = 1800.0, fill_jit_cache: 
         own_cache = dict(env, NUMBA_CACHE_DIR=os.environ["NUMBA_CACHE_DIR"]) if "NUMBA_CACHE_DIR" in os.environ \
             else {k: v for k, v in env.items() if k != "NUMBA_CACHE_DIR"}
         aside = [start("flight", own_cache)] if fill_jit_cache else []
+        t_parts = time.perf_counter()
         parts = [start(part, env) for part in (PRECOMPILE if (os.cpu_count() or 1) > 1 else ())]
         finish(parts)
+        t_parts = time.perf_counter() - t_parts
         try:
-            proc = subprocess.run([sys.executable, "-m", "formflight.build", "--out", str(dest), "--work", tmp],
+            proc = subprocess.run([sys.executable, "-m", "formflight.build", "--out", str(dest), "--work", tmp,
+                                   "--parts-took", f"{t_parts:.3f}"],
                                   env=env, capture_output=True, text=True,
                                   timeout=max(1.0, t_end - time.monotonic()))
         finally:
@@ -325,6 +328,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m formflight.build", description="Build the kernel module.")
     ap.add_argument("--out", type=Path)
     ap.add_argument("--work", type=Path, default=None)
+    ap.add_argument("--parts-took", type=float, default=0.0, help="seconds the precompiled parts took (build)")
     ap.add_argument("--precompile", choices=sorted(PRECOMPILE) + ["flight"], help="only compile this part with the JIT (build)")
     a = ap.parse_args(argv)
     if a.precompile:
@@ -353,7 +357,8 @@ def main(argv: list[str] | None = None) -> int:
     shutil.copyfile(built, tmp_target)
     os.replace(tmp_target, target)  # (a process that has the old module loaded keeps its mapping)
     meta = {"source_digest": digest, "sources": sources, "cpu_flags": loader.cpu_flags(), "cpu_name": cpu,
-            "numba": numba.__version__, "python": platform.python_version(), "compile_s": round(t_compile, 1),
+            "numba": numba.__version__, "python": platform.python_version(), "compile_s": round(a.parts_took + t_compile, 1),
+            "parts_compile_s": round(a.parts_took, 1), "module_compile_s": round(t_compile, 1),
             "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     meta_path = loader.meta_file(a.out)
     meta_path.with_suffix(".json.tmp").write_text(json.dumps(meta, indent=1))
