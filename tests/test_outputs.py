@@ -245,16 +245,18 @@ def test_a_signal_whose_exception_surfaces_as_another_still_exits_with_its_statu
 
 def test_a_background_call_returns_its_value_and_raises_its_error():
     """The reproduction's second process (formflight.study.report.Background): the value comes back
-    through the pipe; an error in the process is raised in the caller with the process's traceback
-    (a failing robustness study would otherwise hang the report or vanish); stop() ends a running one."""
+    through the pipe; an error in the process is raised in the caller as itself (so the CLI's exit
+    status for it is the same as without the process), the process's traceback in a note; stop()
+    ends a running one."""
     import math
     import time
 
     from formflight.study.report import Background
 
     assert Background(math.sqrt, 4.0).result() == 2.0
-    with pytest.raises(RuntimeError, match="math domain error"):
+    with pytest.raises(ValueError, match="math domain error") as info:
         Background(math.sqrt, -1.0).result()
+    assert any("background process" in note for note in info.value.__notes__)
     sleeper = Background(time.sleep, 60.0)
     t0 = time.perf_counter()
     sleeper.stop()

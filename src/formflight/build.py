@@ -132,7 +132,9 @@ class Unavailable(RuntimeError):
 
 
 def build(dest: Path | None = None, *, timeout: float = 1800.0, fill_jit_cache: bool = False) -> Path:
-    """Build the module into ``dest`` in a fresh Python process and return its path.
+    """Build the module into ``dest`` and return its path: the JIT's entry points compiled by parts in
+    processes of their own (:data:`PRECOMPILE`), then the module in a fresh process that takes them up
+    and checks it against the JIT.
 
     Parameters
     ----------
@@ -157,6 +159,7 @@ def build(dest: Path | None = None, *, timeout: float = 1800.0, fill_jit_cache: 
     RuntimeError
         The build failed or its module differed from the JIT (with the build's own output).
     """
+    _pycc()  # where numba cannot build the module, say so before compiling its parts for nothing
     dest = Path(dest) if dest is not None else loader.writable_target()
     dest.mkdir(parents=True, exist_ok=True)
     t_end = time.monotonic() + timeout
@@ -170,9 +173,16 @@ def build(dest: Path | None = None, *, timeout: float = 1800.0, fill_jit_cache: 
         env["PYTHONPATH"] = os.pathsep.join([package_parent] + [p for p in [env.get("PYTHONPATH")] if p])
         # the JIT's compilation of the entry points, which the module's takes up from that cache, in
         # processes of their own, one per part and core (numba compiles on one thread)
+        # the digest of the sources before anything is compiled: the module process compares it
+        # with theirs after its check, so an edit during the parts' compilation is caught too
+        digest = loader.source_digest()
+        started: list[subprocess.Popen] = []
+
         def start(part, part_env):
-            return subprocess.Popen([sys.executable, "-m", "formflight.build", "--precompile", part], env=part_env,
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            p = subprocess.Popen([sys.executable, "-m", "formflight.build", "--precompile", part], env=part_env,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            started.append(p)
+            return p
 
         def finish(procs):  # a part that fails leaves its functions to the module's compilation (or to first use)
             for part in procs:
@@ -182,21 +192,27 @@ def build(dest: Path | None = None, *, timeout: float = 1800.0, fill_jit_cache: 
                     part.kill()
                     part.wait()
 
-        # the flight loop into numba's cache where the package runs (the environment as given)
-        own_cache = dict(env, NUMBA_CACHE_DIR=os.environ["NUMBA_CACHE_DIR"]) if "NUMBA_CACHE_DIR" in os.environ \
-            else {k: v for k, v in env.items() if k != "NUMBA_CACHE_DIR"}
-        aside = [start("flight", own_cache)] if fill_jit_cache else []
-        t_parts = time.perf_counter()
-        parts = [start(part, env) for part in (PRECOMPILE if (os.cpu_count() or 1) > 1 else ())]
-        finish(parts)
-        t_parts = time.perf_counter() - t_parts
         try:
+            # the flight loop into numba's cache where the package runs (the environment as given)
+            own_cache = dict(env, NUMBA_CACHE_DIR=os.environ["NUMBA_CACHE_DIR"]) if "NUMBA_CACHE_DIR" in os.environ \
+                else {k: v for k, v in env.items() if k != "NUMBA_CACHE_DIR"}
+            aside = [start("flight", own_cache)] if fill_jit_cache else []
+            # the parts' entry points are disjoint, so no two processes write one entry's cache index
+            # (a callee both compile may be written twice; the module takes up the entries only)
+            t_parts = time.perf_counter()
+            parts = [start(part, env) for part in (PRECOMPILE if (os.cpu_count() or 1) > 1 else ())]
+            finish(parts)
+            t_parts = time.perf_counter() - t_parts
             proc = subprocess.run([sys.executable, "-m", "formflight.build", "--out", str(dest), "--work", tmp,
-                                   "--parts-took", f"{t_parts:.3f}"],
+                                   "--parts-took", f"{t_parts:.3f}", "--digest", digest],
                                   env=env, capture_output=True, text=True,
                                   timeout=max(1.0, t_end - time.monotonic()))
-        finally:
             finish(aside)
+        finally:  # an interrupted or failed build leaves no compiling process behind
+            for p in started:
+                if p.poll() is None:
+                    p.kill()
+                    p.wait()
     if proc.returncode == EXIT_UNAVAILABLE:
         last = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "numba cannot build the module here"
         raise Unavailable(last.removeprefix("formflight: "))
@@ -323,12 +339,14 @@ def stepper_outputs(steps: int = 300):
 
 def main(argv: list[str] | None = None) -> int:
     """The build process (see :func:`build`), arguments ``--out DIR [--work TMP]``: compile, verify,
-    then move the module into DIR; or ``--precompile PART`` (:func:`precompile`) alone. Exit status 0
+    then move the module into DIR (``--parts-took S`` and ``--digest D`` from :func:`build`: the parts'
+    time and the sources' digest when it began); or ``--precompile PART`` (:func:`precompile`) alone. Exit status 0
     built, :data:`EXIT_UNAVAILABLE` where numba cannot build it here (one line on stderr)."""
     ap = argparse.ArgumentParser(prog="python -m formflight.build", description="Build the kernel module.")
     ap.add_argument("--out", type=Path)
     ap.add_argument("--work", type=Path, default=None)
     ap.add_argument("--parts-took", type=float, default=0.0, help="seconds the precompiled parts took (build)")
+    ap.add_argument("--digest", default=None, help="the sources' digest when the build began (build)")
     ap.add_argument("--precompile", choices=sorted(PRECOMPILE) + ["flight"], help="only compile this part with the JIT (build)")
     a = ap.parse_args(argv)
     if a.precompile:
@@ -338,7 +356,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--out is required")
     t0 = time.perf_counter()
     sources = loader.kernel_sources()
-    digest = loader.source_digest()  # of the sources as they are compiled now, not as they may be after the build
+    # of the sources as they were when the build began (the parts), not as they may be after it
+    digest = a.digest or loader.source_digest()
     work = Path(a.work or tempfile.mkdtemp(prefix="formflight-aot-"))
     try:
         built, cpu = _compile(work)

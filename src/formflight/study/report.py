@@ -16,6 +16,7 @@ from ..analysis import claims as C
 from ..analysis import evaluation as ev
 from ..analysis import metrics as M
 from ..analysis import tables as T
+from ..core.signals import signals_held
 from ..core.version import __version__
 from ..scenarios.files import load
 from .experiment import run_study
@@ -104,11 +105,15 @@ def reproduce(out: Path, sensitivity: bool = True, log: Callable[[str], None] = 
         # the robustness study (beyond the paper) shares nothing with the rest: it flies in a process
         # of its own meanwhile, and the report waits for its rows at the end
         log("robustness study of crazyflie-circle (in a second process, meanwhile) ...")
-        robustness = Background(robustness_outputs, tmp / "robustness")
+        robustness = None
         try:
+            from ..analysis import figures
+
+            robustness = Background(robustness_outputs, tmp / "robustness", list(figures.FORMATS))
             claims, diverged = _reproduce_in(tmp, robustness, sensitivity, log, t_start)
         finally:
-            robustness.stop()
+            if robustness is not None:
+                robustness.stop()
     return claims, diverged
 
 
@@ -226,10 +231,15 @@ def _reproduce_in(tmp: Path, robustness: Background, sensitivity: bool, log: Cal
     return claims, diverged
 
 
-def robustness_outputs(out: Path) -> list:
+def robustness_outputs(out: Path, formats: list[str] | None = None) -> list:
     """The robustness study of ``crazyflie-circle`` (:mod:`formflight.study.robustness`), its outputs
-    written into ``out``; returns its rows."""
+    written into ``out`` (its figures in ``formats``, :data:`formflight.analysis.figures.FORMATS`, as the
+    caller's); returns its rows."""
+    from ..analysis import figures
     from .robustness import run_robustness, write_robustness
+
+    if formats is not None:
+        figures.FORMATS[:] = formats
 
     cf = load("crazyflie-circle")
     rows = run_robustness(cf)
@@ -238,13 +248,23 @@ def robustness_outputs(out: Path) -> list:
 
 
 def _child(fn: Callable, args: tuple, conn) -> None:
-    """A :class:`Background` process's body: ``fn(*args)`` sent back, or its error's text."""
+    """A :class:`Background` process's body: ``fn(*args)`` sent back, or its error (the exception
+    itself where it pickles, with its traceback's text)."""
+    import pickle
+    import signal
     import traceback
 
+    from ..core.signals import STOPPING
+
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOPPING)  # held by the parent while it started this one
     try:
         conn.send(("value", fn(*args)))
-    except BaseException:  # sent back to be raised in the parent
-        conn.send(("error", traceback.format_exc()))
+    except BaseException as err:  # sent back to be raised in the parent
+        text = traceback.format_exc()
+        try:
+            conn.send(("exception", pickle.dumps(err), text))
+        except Exception:
+            conn.send(("error", None, text))
     finally:
         conn.close()
 
@@ -268,34 +288,43 @@ class Background:
         self._proc = None
         try:
             self._conn, child = ctx.Pipe(duplex=False)
-            self._proc = ctx.Process(target=_child, args=(fn, args, child), daemon=True)
-            self._proc.start()
+            with signals_held():  # a stop signal now would leave the process behind, unseen
+                self._proc = ctx.Process(target=_child, args=(fn, args, child), daemon=True)
+                self._proc.start()
             child.close()
         except OSError:
             self._proc = None
             self._value = fn(*args)
 
     def result(self) -> Any:
-        """The function's value (waits for the process); its error raised here as a RuntimeError
-        carrying the process's traceback."""
+        """The function's value (waits for the process); its error raised here: the exception itself
+        (the process's traceback as a note), or a RuntimeError with that traceback where it does not
+        pickle."""
+        import pickle
+
         if self._proc is None:
             return self._value
         try:
-            kind, value = self._conn.recv()
+            message = self._conn.recv()
         except EOFError:
             self._proc.join()
             raise RuntimeError(f"the background process ended without a result "
                                f"(exit status {self._proc.exitcode})") from None
         self._proc.join()
-        if kind == "error":
-            raise RuntimeError(f"the background process failed:\n{value}")
-        return value
+        if message[0] == "value":
+            return message[1]
+        if message[0] == "exception":
+            err = pickle.loads(message[1])
+            err.add_note(f"(raised in the background process)\n{message[2]}")
+            raise err
+        raise RuntimeError(f"the background process failed:\n{message[2]}")
 
     def stop(self) -> None:
         """End the process if it is still running (the caller failed meanwhile)."""
-        if self._proc is not None and self._proc.is_alive():
-            self._proc.terminate()
-            self._proc.join()
+        with signals_held():
+            if self._proc is not None and self._proc.is_alive():
+                self._proc.terminate()
+                self._proc.join()
 
 
 def _table(header: list[str], rows: list[list[Any]]) -> str:
