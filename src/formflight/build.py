@@ -159,6 +159,8 @@ def build(dest: Path | None = None, *, timeout: float = 1800.0, fill_jit_cache: 
     RuntimeError
         The build failed or its module differed from the JIT (with the build's own output).
     """
+    from .study.drawing import cores
+
     _pycc()  # where numba cannot build the module, say so before compiling its parts for nothing
     dest = Path(dest) if dest is not None else loader.writable_target()
     dest.mkdir(parents=True, exist_ok=True)
@@ -171,8 +173,6 @@ def build(dest: Path | None = None, *, timeout: float = 1800.0, fill_jit_cache: 
         env["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba-cache")
         package_parent = str(loader.PACKAGE_DIR.parent)
         env["PYTHONPATH"] = os.pathsep.join([package_parent] + [p for p in [env.get("PYTHONPATH")] if p])
-        # the JIT's compilation of the entry points, which the module's takes up from that cache, in
-        # processes of their own, one per part and core (numba compiles on one thread)
         # the digest of the sources before anything is compiled: the module process compares it
         # with theirs after its check, so an edit during the parts' compilation is caught too
         digest = loader.source_digest()
@@ -194,13 +194,14 @@ def build(dest: Path | None = None, *, timeout: float = 1800.0, fill_jit_cache: 
 
         try:
             # the flight loop into numba's cache where the package runs (the environment as given)
-            own_cache = dict(env, NUMBA_CACHE_DIR=os.environ["NUMBA_CACHE_DIR"]) if "NUMBA_CACHE_DIR" in os.environ \
-                else {k: v for k, v in env.items() if k != "NUMBA_CACHE_DIR"}
+            own_cache = dict(os.environ, PYTHONPATH=env["PYTHONPATH"])
             aside = [start("flight", own_cache)] if fill_jit_cache else []
-            # the parts' entry points are disjoint, so no two processes write one entry's cache index
+            # the JIT's compilation of the entry points, which the module's takes up from the build's
+            # cache, in processes of their own, one per part and core (numba compiles on one thread).
+            # The parts' entry points are disjoint, so no two processes write one entry's cache index
             # (a callee both compile may be written twice; the module takes up the entries only)
             t_parts = time.perf_counter()
-            parts = [start(part, env) for part in (PRECOMPILE if (os.cpu_count() or 1) > 1 else ())]
+            parts = [start(part, env) for part in (PRECOMPILE if cores() > 1 else ())]
             finish(parts)
             t_parts = time.perf_counter() - t_parts
             proc = subprocess.run([sys.executable, "-m", "formflight.build", "--out", str(dest), "--work", tmp,

@@ -47,3 +47,13 @@ def signals_held():
                 handler(s, None)
             elif handler == signal.SIG_DFL:
                 os.kill(os.getpid(), s)  # its default action, now that it is no longer blocked
+
+
+def as_worker() -> None:
+    """A worker process's signals: the parent decides about interrupts (it terminates its workers
+    before it cleans up), so SIGINT is ignored here, SIGTERM and SIGHUP end the process, and
+    :data:`STOPPING`, held back by a parent that started it inside :func:`signals_held`, is let through."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for s in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOPPING)

@@ -15,12 +15,11 @@ from __future__ import annotations
 import multiprocessing
 import os
 import pickle
-import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from ..core.signals import STOPPING, signals_held
+from ..core.signals import as_worker, signals_held
 
 FigureTask = Callable[[list[Path]], None]  # draws one figure, appending the files it wrote
 
@@ -55,30 +54,28 @@ def _take(tasks: Sequence[FigureTask], counter, done, written: list[Path], progr
             progress(n_done, len(tasks))
 
 
-def _as_oserror(err: BaseException) -> OSError | None:
-    """An OSError (a full disk, a permission) as a plain OSError that pickles, so that it stays one."""
-    for e in (err, err.__cause__, err.__context__):
-        if isinstance(e, OSError):
-            return OSError(e.errno, e.strerror or str(e), e.filename)
-    return None
+def transportable(err: BaseException) -> BaseException:
+    """``err`` as it can be sent to another process and raised there: itself where it pickles and can be
+    rebuilt, else an OSError it carries (a full disk, a permission) as a plain OSError, else a
+    RuntimeError naming it."""
+    try:
+        pickle.loads(pickle.dumps(err))  # some exceptions pickle but cannot be rebuilt
+        return err
+    except Exception:
+        for e in (err, err.__cause__, err.__context__):
+            if isinstance(e, OSError):
+                return OSError(e.errno, e.strerror or str(e), e.filename)
+        return RuntimeError(f"{type(err).__name__}: {err}")
 
 
 def _worker(tasks: Sequence[FigureTask], counter, done, conn) -> None:
-    # the parent decides about interrupts: it terminates its workers (SIGTERM) before it cleans up
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    for s in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(s, signal.SIG_DFL)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOPPING)  # (forked with them held back)
+    as_worker()  # (forked with the stop signals held back)
     written: list[Path] = []
     try:
         _take(tasks, counter, done, written)
         conn.send(written)
     except BaseException as err:  # sent to the parent, which raises it
-        try:
-            pickle.loads(pickle.dumps(err))  # some exceptions pickle but cannot be rebuilt
-            conn.send(err)
-        except Exception:
-            conn.send(_as_oserror(err) or RuntimeError(f"{type(err).__name__}: {err}"))
+        conn.send(transportable(err))
     finally:
         conn.close()
 

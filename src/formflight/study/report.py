@@ -16,9 +16,10 @@ from ..analysis import claims as C
 from ..analysis import evaluation as ev
 from ..analysis import metrics as M
 from ..analysis import tables as T
-from ..core.signals import signals_held
+from ..core.signals import as_worker, signals_held
 from ..core.version import __version__
 from ..scenarios.files import load
+from .drawing import transportable
 from .experiment import run_study
 from .outputs import dump_json, staging, study_figures, study_metrics
 
@@ -248,23 +249,15 @@ def robustness_outputs(out: Path, formats: list[str] | None = None) -> list:
 
 
 def _child(fn: Callable, args: tuple, conn) -> None:
-    """A :class:`Background` process's body: ``fn(*args)`` sent back, or its error (the exception
-    itself where it pickles, with its traceback's text)."""
-    import pickle
-    import signal
+    """A :class:`Background` process's body: ``fn(*args)`` sent back, or its error
+    (:func:`formflight.study.drawing.transportable`) with its traceback's text."""
     import traceback
 
-    from ..core.signals import STOPPING
-
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOPPING)  # held by the parent while it started this one
+    as_worker()  # (started with the stop signals held back)
     try:
         conn.send(("value", fn(*args)))
     except BaseException as err:  # sent back to be raised in the parent
-        text = traceback.format_exc()
-        try:
-            conn.send(("exception", pickle.dumps(err), text))
-        except Exception:
-            conn.send(("error", None, text))
+        conn.send(("error", transportable(err), traceback.format_exc()))
     finally:
         conn.close()
 
@@ -297,11 +290,8 @@ class Background:
             self._value = fn(*args)
 
     def result(self) -> Any:
-        """The function's value (waits for the process); its error raised here: the exception itself
-        (the process's traceback as a note), or a RuntimeError with that traceback where it does not
-        pickle."""
-        import pickle
-
+        """The function's value (waits for the process); its error raised here as itself (or as
+        :func:`formflight.study.drawing.transportable` makes it), the process's traceback as a note."""
         if self._proc is None:
             return self._value
         try:
@@ -311,13 +301,11 @@ class Background:
             raise RuntimeError(f"the background process ended without a result "
                                f"(exit status {self._proc.exitcode})") from None
         self._proc.join()
-        if message[0] == "value":
-            return message[1]
-        if message[0] == "exception":
-            err = pickle.loads(message[1])
+        if message[0] == "error":
+            err = message[1]
             err.add_note(f"(raised in the background process)\n{message[2]}")
             raise err
-        raise RuntimeError(f"the background process failed:\n{message[2]}")
+        return message[1]
 
     def stop(self) -> None:
         """End the process if it is still running (the caller failed meanwhile)."""
