@@ -175,7 +175,14 @@ def vec():
             s[i], c[i] = vecmath.sin_cos(x[i])
         return s, c
 
-    return power_of, sin_cos_of
+    @njit(error_model="numpy", fastmath={"contract"})
+    def floor_of(x):
+        out = np.empty(x.size)
+        for i in range(x.size):
+            out[i] = vecmath.floor(x[i])
+        return out
+
+    return power_of, sin_cos_of, floor_of
 
 
 @settings(deadline=None)  # the first example compiles the loop
@@ -191,6 +198,14 @@ def test_power_is_within_2_ulp_of_libm(vec, x, a):
         assert got == want
     else:
         assert _ulp_error(got, want) <= 2.0
+
+
+@settings(deadline=None)
+@given(x=st.floats(allow_nan=False, allow_infinity=False, allow_subnormal=True))
+def test_float_floor_equals_math_floor(vec, x):
+    """vecmath.floor (llvm.floor, kept a float so that AVX2 lanes need no int64 conversion) gives
+    math.floor's value exactly, over every finite double."""
+    assert vec[2](np.array([x]))[0] == float(math.floor(x))
 
 
 @settings(deadline=None)

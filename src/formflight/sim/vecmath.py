@@ -67,6 +67,23 @@ def fma(typingctx, a, b, c):
 
 
 @intrinsic
+def floor(typingctx, x):
+    """The largest integer not above ``x``, as a float64 (``llvm.floor``).
+
+    ``math.floor`` returns an int64 in numba: a loop that goes on computing with it in floats
+    converts it and back, and without AVX-512 (no vector conversion between int64 and float64)
+    LLVM does each conversion lane by lane. This one stays a float, with the same value.
+    """
+
+    def codegen(context, builder, signature, args):
+        d = ir.DoubleType()
+        fn = builder.module.declare_intrinsic("llvm.floor", [d], ir.FunctionType(d, [d]))
+        return builder.call(fn, args)
+
+    return types.float64(types.float64), codegen
+
+
+@intrinsic
 def prefer_512_bit_vectors(typingctx):
     """Mark the calling compiled function ``"prefer-vector-width"="512"`` (no code is emitted).
 
@@ -95,6 +112,10 @@ MANTISSA = 0x000FFFFFFFFFFFFF
 ONE_BITS = 0x3FF0000000000000
 SMALLEST_NORMAL = 2.2250738585072014e-308
 TWO54 = 2.0**54
+#: ``n + TWO52`` holds the integer ``0 <= n < 2^52`` in its low mantissa bits, ``n + ROUNDING_SHIFT``
+#: the integer ``|n| < 2^51`` as ``2^51 + n`` there (the int64 conversion without a conversion).
+TWO52 = 2.0**52
+ROUNDING_SHIFT = 1.5 * 2.0**52
 
 #: pi/2 as the sum of three doubles (computed from 80 digits of pi).
 PIO2_1 = 1.5707963267948966
@@ -128,7 +149,7 @@ def horner(x, coeffs):
 def exp_reduced(r):
     """``(p, n)`` with ``exp(r) = p 2^n``: ``n = round(r / ln 2)``, ``p = exp(h)``,
     ``h = r - n ln 2`` (``|h| <= ln 2 / 2``), from the Taylor series to ``h^13``."""
-    n = math.floor(r * INV_LN2 + 0.5)
+    n = floor(r * INV_LN2 + 0.5)
     h = fma(-n, LN2_HI, r)
     h = fma(-n, LN2_LO, h)
     p = horner(h, EXP_TAYLOR)
@@ -158,21 +179,23 @@ def power(x, a):
     ln_m = fma(s * s2, q, 2.0 * s)
     ka = kf * a
     ka_err = fma(kf, a, -ka)
-    n0 = math.floor(ka + 0.5)
+    n0 = floor(ka + 0.5)
     f = (ka - n0) + ka_err
     p, n1 = exp_reduced(fma(f, LN2, a * ln_m))
     n = min(max(n0 + n1, -2200.0), 2200.0)
-    h1 = math.floor(0.5 * n)
-    e1 = int(min(max(h1 + 1023.0, 0.0), 2046.0))
-    e2 = int(min(max(n - h1 + 1023.0, 0.0), 2046.0))
-    y = p * bits_float(e1 << 52) * bits_float(e2 << 52)
+    h1 = floor(0.5 * n)
+    # the biased exponents e in [0, 2046] shifted into place: the bits of e + 2^52 end in e, and
+    # the shift by 52 pushes the rest out
+    e1 = float_bits(min(max(h1 + 1023.0, 0.0), 2046.0) + TWO52) << 52
+    e2 = float_bits(min(max(n - h1 + 1023.0, 0.0), 2046.0) + TWO52) << 52
+    y = p * bits_float(e1) * bits_float(e2)
     return 0.0 if x == 0.0 else y
 
 
 @jit_inline
 def sin_cos(x):
     """``(sin x, cos x)`` for ``|x| <= 1e6``: ``x = n pi/2 + r``, polynomials on ``|r| <= pi/4``."""
-    n = math.floor(x * TWO_OVER_PI + 0.5)
+    n = floor(x * TWO_OVER_PI + 0.5)
     r = fma(-n, PIO2_1, x)
     r = fma(-n, PIO2_2, r)
     r = fma(-n, PIO2_3, r)
@@ -183,10 +206,12 @@ def sin_cos(x):
     hz = 0.5 * z
     w = 1.0 - hz
     cs = w + (((1.0 - w) - hz) + z * z * pc)
-    q = int(n) & 3  # the quadrant: odd ones swap sin and cos, and the signs follow bit 1 of q, q + 1
+    # the quadrant n mod 4 (2^51 + n ends in the bits of n): odd ones swap sin and cos; sin is
+    # negative in quadrants 2 and 3, cos in 1 and 2
+    q = float_bits(n + ROUNDING_SHIFT) & 3
     swap = (q & 1) == 1
-    sign_s = 1.0 - 2.0 * ((q >> 1) & 1)
-    sign_c = 1.0 - 2.0 * (((q + 1) >> 1) & 1)
+    sign_s = -1.0 if (q & 2) != 0 else 1.0
+    sign_c = -1.0 if (q == 1) | (q == 2) else 1.0
     s_out = (cs if swap else sn) * sign_s
     c_out = (sn if swap else cs) * sign_c
     return s_out, c_out
