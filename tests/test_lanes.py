@@ -4,7 +4,8 @@ The lanes compute the same closed loop with the same integrator; only round-off 
 (formflight.sim.vecmath is within 1-2 ulp of libm). Tolerances, each measured first:
 
 * positions 1e-9 m, attitudes 1e-9 rad over experiment 1 and a disturbed Monte Carlo (20 s):
-  the issue's 1e-9; measured 1.8e-14 m and 4.2e-12 rad;
+  the issue's 1e-9; measured 4.5e-13 m and 1.8e-10 rad (AMD EPYC Zen 3, AVX2);
+* end positions 1e-12 m: issue 20's bound for a faster elementary function; measured 1.8e-15 m;
 * inputs 1e-4 (N, N m): the sliding-mode laws chatter, and a chattering input amplifies
   round-off (a 1e-16 nudge moves u by about 2e-5, speed-notes.md); measured 3.2e-6;
 * online summaries 1e-8 relative: measured 1.1e-11; convergence times within one controller
@@ -27,6 +28,7 @@ from formflight.sim import layout as L
 from .conftest import circle_scenario, formation_scenario
 
 POS_TOL = 1e-9  # m
+END_POS_TOL = 1e-12  # m
 ATT_TOL = 1e-9  # rad
 INPUT_TOL = 1e-4  # N, N m
 SUMMARY_RTOL = 1e-8
@@ -52,6 +54,7 @@ def assert_close_runs(a: ff.BatchResult, b: ff.BatchResult) -> None:
     for x, y in zip(a.runs, b.runs):
         assert x.message == y.message
         np.testing.assert_allclose(y.state[:, 0, :3], x.state[:, 0, :3], rtol=0, atol=POS_TOL)
+        np.testing.assert_allclose(y.state[-1, 0, :3], x.state[-1, 0, :3], rtol=0, atol=END_POS_TOL)
         np.testing.assert_allclose(y.state[:, 0, 3:6], x.state[:, 0, 3:6], rtol=0, atol=ATT_TOL)
         np.testing.assert_allclose(y.aux[:, 0, :4], x.aux[:, 0, :4], rtol=0, atol=INPUT_TOL)
         sx, sy = x.summary["uav"], y.summary["uav"]

@@ -129,30 +129,48 @@ C1, C2, C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872
 C4, C5, C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
 
 
-#: Taylor coefficients of exp, highest first: 1/13!, ..., 1/2, 1, 1.
-EXP_TAYLOR = tuple(1.0 / math.factorial(k) for k in range(13, -1, -1))
-#: ln m = 2 s + s^3 Q(s^2), Q's coefficients highest first: 2/21, 2/19, ..., 2/3 (atanh series).
-LOG_ATANH = tuple(2.0 / k for k in range(21, 2, -2))
+#: exp h = 1 + h + h^2 E(h): E's coefficients, lowest first: 1/2!, 1/3!, ..., 1/13! (Taylor series).
+EXP_TAIL = tuple(1.0 / math.factorial(k) for k in range(2, 14))
+#: ln m = 2 s + s^3 Q(s^2): Q's coefficients, lowest first: 2/3, 2/5, ..., 2/21 (atanh series).
+LOG_ATANH = tuple(2.0 / k for k in range(3, 22, 2))
 
 
 @jit_inline
-def horner(x, coeffs):
-    """``c0 x^n + ... + cn`` by Horner's rule with one FMA per coefficient (``coeffs`` highest first,
-    a constant tuple: the loop unrolls)."""
-    p = coeffs[0]
-    for k in range(1, len(coeffs)):
-        p = fma(p, x, coeffs[k])
-    return p
+def exp_tail(h):
+    """``E(h) = sum_{k=0}^{11} h^k / (k+2)!`` by Estrin's scheme: pairs ``c_2i + c_2i+1 h``, then
+    pairs of pairs with ``h^2``, ``h^4`` and ``h^8``. Four dependent FMAs instead of Horner's
+    eleven: the lanes wait on the chain, not on the arithmetic."""
+    c = EXP_TAIL
+    h2 = h * h
+    h4 = h2 * h2
+    h8 = h4 * h4
+    q0 = fma(h2, fma(c[3], h, c[2]), fma(c[1], h, c[0]))
+    q1 = fma(h2, fma(c[7], h, c[6]), fma(c[5], h, c[4]))
+    q2 = fma(h2, fma(c[11], h, c[10]), fma(c[9], h, c[8]))
+    return fma(h8, q2, fma(h4, q1, q0))
+
+
+@jit_inline
+def log_series(z):
+    """``Q(z) = sum_{k=0}^{9} 2 z^k / (2k+3)`` by Estrin's scheme (as :func:`exp_tail`)."""
+    c = LOG_ATANH
+    z2 = z * z
+    z4 = z2 * z2
+    z8 = z4 * z4
+    q0 = fma(z2, fma(c[3], z, c[2]), fma(c[1], z, c[0]))
+    q1 = fma(z2, fma(c[7], z, c[6]), fma(c[5], z, c[4]))
+    return fma(z8, fma(c[9], z, c[8]), fma(z4, q1, q0))
 
 
 @jit_inline
 def exp_reduced(r):
     """``(p, n)`` with ``exp(r) = p 2^n``: ``n = round(r / ln 2)``, ``p = exp(h)``,
-    ``h = r - n ln 2`` (``|h| <= ln 2 / 2``), from the Taylor series to ``h^13``."""
+    ``h = r - n ln 2`` (``|h| <= ln 2 / 2``), from the Taylor series to ``h^13``:
+    ``p = 1 + (h + h^2 E(h))``, the small part summed first."""
     n = floor(r * INV_LN2 + 0.5)
     h = fma(-n, LN2_HI, r)
     h = fma(-n, LN2_LO, h)
-    p = horner(h, EXP_TAYLOR)
+    p = 1.0 + fma(h * h, exp_tail(h), h)
     return p, n
 
 
@@ -175,7 +193,7 @@ def power(x, a):
     kf = float(k + 1 if high else k)
     s = (m - 1.0) / (m + 1.0)
     s2 = s * s
-    q = horner(s2, LOG_ATANH)
+    q = log_series(s2)
     ln_m = fma(s * s2, q, 2.0 * s)
     ka = kf * a
     ka_err = fma(kf, a, -ka)
