@@ -12,10 +12,12 @@ DEV_STAMP := $(VENV)/.dev-installed
 # --no-build-isolation: the ahead-of-time kernel (setup.py, formflight.sim.loader) is built by the
 # environment's own numba, the one whose JIT the tests compare it with bit for bit. The extras a
 # reproduction needs only (`all`); the test tools come with `make test` ($(DEV_STAMP)).
+# --no-compile: pip byte-compiles every module of every package it installs (17 of the 26 s its
+# installs take here); Python compiles the few a run imports at their first import instead.
 $(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip 'setuptools>=77' 'numba>=0.59' 'numpy>=1.26'
-	$(PY) -m pip install -q --no-build-isolation -e '.[all]'
+	$(PY) -m pip install -q --no-compile --upgrade pip 'setuptools>=77' 'numba>=0.59' 'numpy>=1.26'
+	$(PY) -m pip install -q --no-compile --no-build-isolation -e '.[all]'
 	touch $(STAMP)
 
 # an extra alone, read from pyproject.toml: reinstalling the package would rebuild the kernel
@@ -23,7 +25,7 @@ extra_requirements = $(PY) -c "import tomllib; print('\n'.join(tomllib.load(open
 
 $(DEV_STAMP): pyproject.toml | $(STAMP)
 	$(call extra_requirements,dev) > $(VENV)/dev-requirements.txt
-	$(PY) -m pip install -q -r $(VENV)/dev-requirements.txt
+	$(PY) -m pip install -q --no-compile -r $(VENV)/dev-requirements.txt
 	touch $(DEV_STAMP)
 
 # the tests compare the ahead-of-time kernel with numba's JIT bit for bit: fill numba's cache once
@@ -42,7 +44,7 @@ lint: install $(DEV_STAMP)
 
 $(DOCS_STAMP): pyproject.toml | $(STAMP)
 	$(call extra_requirements,docs) > $(VENV)/docs-requirements.txt
-	$(PY) -m pip install -q -r $(VENV)/docs-requirements.txt
+	$(PY) -m pip install -q --no-compile -r $(VENV)/docs-requirements.txt
 	touch $(DOCS_STAMP)
 
 # the site (mkdocs.yml): README.md as its home page, docs/, the API reference from the docstrings
