@@ -1,7 +1,7 @@
 """The batched kernel (formflight.sim.lanes) against the scalar one, and its elementary functions against libm.
 
 The lanes compute the same closed loop with the same integrator; only round-off differs
-(formflight.sim.vecmath is within 1-2 ulp of libm). Tolerances, each measured first:
+(formflight.sim.vecmath is within 1-3 ulp of libm). Tolerances, each measured first:
 
 * positions 1e-9 m, attitudes 1e-9 rad over experiment 1 and a disturbed Monte Carlo (20 s):
   the issue's 1e-9; measured 4.5e-13 m and 1.8e-10 rad (AMD EPYC Zen 3, AVX2);
@@ -191,16 +191,36 @@ def vec():
 @settings(deadline=None)  # the first example compiles the loop
 @given(x=st.floats(min_value=0.0, max_value=1e300, allow_subnormal=True),
        a=st.floats(min_value=1e-3, max_value=2.0))
-def test_power_is_within_2_ulp_of_libm(vec, x, a):
-    """``x^a`` for 0 <= x <= 1e300 (subnormals included) and 0 < a <= 2: within 2 ulp of libm's pow
-    (the bound vecmath states; where libm gives 0 or inf, the same)."""
+def test_power_is_within_3_ulp_of_libm(vec, x, a):
+    """``x^a`` for 0 <= x <= 1e300 (subnormals included) and 0 < a <= 2: within 3 ulp of libm's pow
+    (the bound vecmath states: up to 2.53 ulp of the exact value, measured below, and libm's own
+    half ulp; more than 2 ulp from libm in about 1 of 10^6 arguments). Where libm gives 0 or inf,
+    the same."""
     got = vec[0](np.array([x]), np.array([a]))[0]
     with np.errstate(over="ignore"):
         want = float(np.power(x, a))  # libm's pow (math.pow raises on overflow)
     if want == 0.0 or math.isinf(want):
         assert got == want
     else:
-        assert _ulp_error(got, want) <= 2.0
+        assert _ulp_error(got, want) <= 3.0
+
+
+@pytest.mark.skipif(np.finfo(np.longdouble).nmant < 63, reason="needs x87 long double for the exact values")
+def test_power_against_the_exact_value(vec):
+    """200,000 seeded arguments (x log-uniform over 1e-300..1e300, a uniform in [1e-3, 2]) against
+    x^a in long double (64-bit mantissa): at most 2.6 ulp, more than 1 ulp in under 0.5% of them
+    (measured over 6M: 2.53 ulp, 0.38%, both for Horner's rule and for the Estrin scheme the
+    series use now)."""
+    rng = np.random.default_rng(2026)
+    x = 10.0 ** rng.uniform(-300.0, 300.0, 200_000)
+    a = rng.uniform(1e-3, 2.0, 200_000)
+    got = vec[0](x, a)
+    exact = np.power(x.astype(np.longdouble), a.astype(np.longdouble))
+    normal = (exact > np.finfo(np.float64).tiny) & (exact < np.finfo(np.float64).max)
+    ulp = np.spacing(exact[normal].astype(np.float64)).astype(np.longdouble)
+    err = np.abs(got[normal].astype(np.longdouble) - exact[normal]) / ulp
+    assert err.max() <= 2.6
+    assert (err > 1.0).mean() < 0.005
 
 
 @settings(deadline=None)

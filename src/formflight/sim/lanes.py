@@ -27,7 +27,7 @@ The time cache (references, disturbances) is computed per lane by the scalar ker
 scalar kernel takes a different branch (an error between 0 and 1e-100, a sign test within its
 margin) are recomputed per lane by the scalar functions themselves.
 
-What differs is round-off: :mod:`formflight.sim.vecmath` is within 1-2 ulp of libm, not equal to
+What differs is round-off: :mod:`formflight.sim.vecmath` is within 1-3 ulp of libm, not equal to
 it. ``tests/test_lanes.py`` holds the two kernels to 1e-9 m and 1e-9 rad on the trajectories of
 experiment 1 and of a disturbed Monte Carlo over 20 s, and to stated tolerances on their
 summaries. The loop is discontinuous, though: a round-off difference that flips one switching

@@ -7,10 +7,10 @@ the batched kernel (:mod:`formflight.sim.lanes`) advances several runs per instr
 
 Accuracy (``tests/test_lanes.py`` checks it against libm on random arguments):
 
-* :func:`power` ``x^a`` for ``x >= 0`` and ``0 < a <= 2``: within 2 ulp. ``x^a =
+* :func:`power` ``x^a`` for finite ``x >= 0`` and ``0 < a <= 2``: within 3 ulp of libm. ``x^a =
   2^(k a) exp(a ln m)`` with ``x = 2^k m``, ``m`` in ``[sqrt(1/2), sqrt(2))``. ``ln m =
   2 atanh(s)``, ``s = (m - 1)/(m + 1)``, from its odd series to ``s^21`` (``|s| <= 0.172``,
-  so the first term left out is below 2e-19). ``k a`` is split into an integer and a
+  so the first term left out is below 2.2e-19). ``k a`` is split into an integer and a
   fraction with the exact rounding error of the product (one FMA), and the exponential of
   the reduced argument ``|h| <= ln 2 / 2`` is its Taylor series to ``h^13`` (remainder below
   5e-18).
@@ -166,17 +166,18 @@ def log_series(z):
 def exp_reduced(r):
     """``(p, n)`` with ``exp(r) = p 2^n``: ``n = round(r / ln 2)``, ``p = exp(h)``,
     ``h = r - n ln 2`` (``|h| <= ln 2 / 2``), from the Taylor series to ``h^13``:
-    ``p = 1 + (h + h^2 E(h))``, the small part summed first."""
+    ``p = 1 + h (1 + h E(h))``, the last two steps of Horner's rule (each rounded once, as Horner's
+    are) on the tail :func:`exp_tail`."""
     n = floor(r * INV_LN2 + 0.5)
     h = fma(-n, LN2_HI, r)
     h = fma(-n, LN2_LO, h)
-    p = 1.0 + fma(h * h, exp_tail(h), h)
+    p = fma(fma(exp_tail(h), h, 1.0), h, 1.0)
     return p, n
 
 
 @jit_inline
 def power(x, a):
-    """``x^a`` for ``x >= 0`` (0 at x = 0 for a > 0) and ``0 < a <= 2``, within 2 ulp.
+    """``x^a`` for finite ``x >= 0`` (0 at x = 0 for a > 0) and ``0 < a <= 2``, within 3 ulp of libm.
 
     ``x = 2^k m`` (subnormal x scaled by 2^54 first); ``x^a = 2^(k a) m^a``; ``k a = n0 + f``
     with ``n0`` an integer and ``f`` carrying the product's exact rounding error, so
