@@ -293,7 +293,9 @@ def lane_derivative(Z, nl, obs):
             Z[(ko + L.X1 + j) * W + l] = Z[(xs + L.X2 + j) * W + l]
     # observer (21), flat over (channel, lane) (a loop over channels around one over lanes is not
     # vectorised: the distance between rows then depends on the channel): phi1, phi2 from one
-    # power; lanes with 0 < |e| < DIRECT_BELOW are left to observer_rates itself
+    # power; lanes with 0 < |e| < DIRECT_BELOW are left to observer_rates itself (``fixes``: whether
+    # any is, an integer OR that vectorises, so that the scalar pass over the flags is skipped)
+    fixes = 0
     for i in range(6 * W):
         gd = Z[R_GD * W + i]
         e = Z[(xs + L.XHAT) * W + i] - Z[(xs + L.X2) * W + i]
@@ -302,12 +304,14 @@ def lane_derivative(Z, nl, obs):
         p1, p2 = phis_from_power(e, power(ae, gd), gd)
         p1 = 0.0 + e if tiny else p1  # e = 0: phi1 = phi2 = 0 + e, the direct form
         p2 = 0.0 + e if tiny else p2
-        Z[Z_FIX * W + i] = 1.0 if tiny & (ae != 0.0) else 0.0
+        fix = tiny & (ae != 0.0)
+        fixes |= int(fix)
+        Z[Z_FIX * W + i] = 1.0 if fix else 0.0
         r1, r2 = observer_rates_from_phis(p1, p2, Z[(t + T_F) * W + i], Z[(xs + L.DHAT) * W + i],
                                           Z[(Z_G + L.G_KD1) * W + i], Z[(Z_G + L.G_KD2) * W + i])
         Z[(ko + L.XHAT) * W + i] = r1
         Z[(ko + L.DHAT) * W + i] = r2
-    for i in range(6 * W):
+    for i in range(6 * W if fixes != 0 else 0):
         if Z[Z_FIX * W + i] != 0.0:
             r1, r2 = observer_rates(Z[(xs + L.XHAT) * W + i], Z[(xs + L.X2) * W + i], Z[(t + T_F) * W + i],
                                     Z[(xs + L.DHAT) * W + i], Z[(Z_G + L.G_KD1) * W + i], Z[(Z_G + L.G_KD2) * W + i],
@@ -316,13 +320,15 @@ def lane_derivative(Z, nl, obs):
             Z[(ko + L.DHAT) * W + i] = r2
     # integrators z' = -k2 sign(s): the pow-free sign test, integrator_rate_of_errors itself where unsure
     lane_errors(Z, nl, xs)
+    fixes = 0
     for i in range(6 * W):
         rate, sure = nststsm_integrator_shortcut(Z[(t + T_E1) * W + i], Z[(t + T_E2) * W + i],
                                                  Z[(Z_G + L.G_SURF) * W + i], Z[(Z_G + L.G_K2) * W + i],
                                                  Z[R_P * W + i], Z[R_Q * W + i])
+        fixes |= int(not sure)
         Z[Z_FIX * W + i] = 0.0 if sure else 1.0
         Z[(ko + L.ZI) * W + i] = rate
-    for i in range(6 * W):
+    for i in range(6 * W if fixes != 0 else 0):
         if Z[Z_FIX * W + i] != 0.0:
             Z[(ko + L.ZI) * W + i] = integrator_rate_of_errors(
                 L.K_NSTSTSM, Z[(t + T_E1) * W + i], Z[(t + T_E2) * W + i], Z[(Z_G + L.G_SURF) * W + i],
@@ -370,6 +376,7 @@ def lane_law_terms(Z, nl, j0, hrow, obs):
     it (:func:`formflight.control.laws.equivalent_control`): the virtual control (position rows)
     or the inputs u2-u4 (attitude rows, within their limits), into the held row ``hrow``."""
     t = Z_T
+    fixes = 0  # whether any lane's channel is left to law_term (as in lane_derivative)
     for i in range(3 * W):  # flat over (channel j0 + a, lane)
         e1 = Z[(t + T_E1 + j0) * W + i]
         e2 = Z[(t + T_E2 + j0) * W + i]
@@ -379,13 +386,15 @@ def lane_law_terms(Z, nl, j0, hrow, obs):
         pw = power(ae, pq)
         sg = signed_from_power(e2, pw)
         lin = complementary_power(e2, ae, pw) if ae > TINY else 0.0
-        Z[Z_FIX * W + i] = 1.0 if (ae != 0.0) & (ae <= TINY) else 0.0
+        fix = (ae != 0.0) & (ae <= TINY)
+        fixes |= int(fix)
+        Z[Z_FIX * W + i] = 1.0 if fix else 0.0
         s = nststsm_surface(e1, sg, c)
         st = super_twisting(s, Z[(Z_G + L.G_K3 + j0) * W + i])
         Z[(Z_A + L.A_S + j0) * W + i] = s
         Z[(t + T_W) * W + i] = nststsm_term(lin, st, Z[(Z_S + L.ZI + j0) * W + i], c, Z[(Z_G + L.G_K1 + j0) * W + i],
                                             pq)
-    for i in range(3 * W):  # 0 < |e2| <= 1e-100: law_term itself
+    for i in range(3 * W if fixes != 0 else 0):  # 0 < |e2| <= 1e-100: law_term itself
         if Z[Z_FIX * W + i] != 0.0:
             w, s = law_term(L.K_NSTSTSM, Z[(t + T_E1 + j0) * W + i], Z[(t + T_E2 + j0) * W + i],
                             Z[(Z_S + L.ZI + j0) * W + i], Z[(Z_G + L.G_SURF + j0) * W + i],
