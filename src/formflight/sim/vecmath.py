@@ -136,29 +136,37 @@ LOG_ATANH = tuple(2.0 / k for k in range(3, 22, 2))
 
 
 @jit_inline
+def estrin4(x, x2, c0, c1, c2, c3):
+    """``c0 + c1 x + c2 x^2 + c3 x^3`` as ``(c0 + c1 x) + x^2 (c2 + c3 x)``: the unit of Estrin's
+    scheme, two independent FMAs and one that joins them (``x2 = x^2`` given)."""
+    return fma(x2, fma(c3, x, c2), fma(c1, x, c0))
+
+
+@jit_inline
 def exp_tail(h):
-    """``E(h) = sum_{k=0}^{11} h^k / (k+2)!`` by Estrin's scheme: pairs ``c_2i + c_2i+1 h``, then
-    pairs of pairs with ``h^2``, ``h^4`` and ``h^8``. Four dependent FMAs instead of Horner's
-    eleven: the lanes wait on the chain, not on the arithmetic."""
+    """``E(h) = sum_{k=0}^{11} h^k / (k+2)!`` by Estrin's scheme: :func:`estrin4` on each four
+    coefficients, joined with ``h^4`` and ``h^8``. Four dependent FMAs instead of Horner's eleven:
+    the lanes wait on the chain, not on the arithmetic."""
     c = EXP_TAIL
     h2 = h * h
     h4 = h2 * h2
     h8 = h4 * h4
-    q0 = fma(h2, fma(c[3], h, c[2]), fma(c[1], h, c[0]))
-    q1 = fma(h2, fma(c[7], h, c[6]), fma(c[5], h, c[4]))
-    q2 = fma(h2, fma(c[11], h, c[10]), fma(c[9], h, c[8]))
+    q0 = estrin4(h, h2, c[0], c[1], c[2], c[3])
+    q1 = estrin4(h, h2, c[4], c[5], c[6], c[7])
+    q2 = estrin4(h, h2, c[8], c[9], c[10], c[11])
     return fma(h8, q2, fma(h4, q1, q0))
 
 
 @jit_inline
 def log_series(z):
-    """``Q(z) = sum_{k=0}^{9} 2 z^k / (2k+3)`` by Estrin's scheme (as :func:`exp_tail`)."""
+    """``Q(z) = sum_{k=0}^{9} 2 z^k / (2k+3)`` by Estrin's scheme (as :func:`exp_tail`; the last two
+    coefficients a pair)."""
     c = LOG_ATANH
     z2 = z * z
     z4 = z2 * z2
     z8 = z4 * z4
-    q0 = fma(z2, fma(c[3], z, c[2]), fma(c[1], z, c[0]))
-    q1 = fma(z2, fma(c[7], z, c[6]), fma(c[5], z, c[4]))
+    q0 = estrin4(z, z2, c[0], c[1], c[2], c[3])
+    q1 = estrin4(z, z2, c[4], c[5], c[6], c[7])
     return fma(z8, fma(c[9], z, c[8]), fma(z4, q1, q0))
 
 
