@@ -260,6 +260,18 @@ def test_the_shipped_pd_law_is_named_without_registering():
     assert c.kind.name == "pd" and c.gains.values["kp"][3] == 100.0
 
 
+def test_one_compiled_flight_loop_serves_built_in_and_registered_laws():
+    """The rigid body's loop is handed a law pair always (a pair no vehicle calls for built-in laws): a
+    loop for None compiled a second copy of the whole loop, a third of the install's kernel build."""
+    from formflight.sim import flight
+    from formflight.study.experiment import with_kind
+
+    base = load("crazyflie-circle", {"sim.t_final": 0.01}).scenario
+    for kind in ("nststsm", "pd", "geometric"):
+        ff.simulate(with_kind(base, kind))
+    assert len(flight.fly.signatures) == 1
+
+
 def _settle_after_step(res, at=3.0, band=0.02):
     """Time after the step (s) from which the position error stays inside ``band``."""
     n = np.linalg.norm(res.signal("position_error"), axis=1)

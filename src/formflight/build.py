@@ -111,7 +111,7 @@ def precompile(part: str) -> None:
     """Compile the entry points of ``part`` (:data:`PRECOMPILE`) with numba's JIT for their module
     signatures, into numba's cache (the build's own, ``NUMBA_CACHE_DIR``); ``part = "flight"``: the
     full rigid body's loop, by a short flight of ``crazyflie-circle`` under each law of the robustness
-    study (built-in laws and registered ones compile apart)."""
+    study (one compiled loop serves built-in and registered laws, see :func:`formflight.sim.flight.fly`)."""
     if part == "flight":
         from .scenarios.files import load
         from .sim import engine

@@ -318,6 +318,20 @@ def numba_reason(err: Exception) -> str:
     return (lines[0] if lines else type(err).__name__)[:300]
 
 
+_unused_pair: list = []
+
+
+def unused_law() -> tuple:
+    """A ``(term, rates)`` pair of C callbacks of the law signature that no vehicle calls (both return
+    ``(0.0, 0.0)``): what a compiled loop that always takes a pair is handed where every vehicle flies
+    a built-in law, so that one compilation serves built-in and registered laws alike (the full rigid
+    body's loop, :func:`formflight.sim.flight.fly`)."""
+    with _lock:
+        if not _unused_pair:
+            _unused_pair.append((_compile("unused", "term", _no_rates), _compile("unused", "rates", _no_rates)))
+        return _unused_pair[0]
+
+
 def _compile_pair(law: RegisteredLaw) -> tuple:
     """The law's ``(term, rates)`` as C callbacks."""
     term = _compile(law.name, "term", law.term)

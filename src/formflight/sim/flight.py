@@ -270,7 +270,8 @@ def fly(law, flight, ctrl, inputs, sched, arm):
     ``ctrl`` the controller's :class:`formflight.sim.bundles.Stepwise` (every vehicle), ``inputs`` its
     :class:`formflight.sim.bundles.Inputs` (its model parameters), ``sched`` a :class:`FlightSchedule`,
     ``arm`` (V,) each controller's model arm (u2, u3 to torques); ``law`` a registered law's compiled
-    functions or None.
+    functions, or :func:`formflight.control.registry.unused_law` where the vehicles fly built-in laws
+    only (so that one compiled loop serves both; None would compile a second one).
 
     A follower's formation law reads its leader's row of ``ctrl.x``: the leader's measured state
     (its sensors' noise and delay included), as a link from the leader would carry it; a follower with
@@ -422,12 +423,12 @@ def simulate_flight(scenario):
             raise ConfigError(f"vehicle.{v.name}.controller.kind", "geometric", "a law with the formation law for "
                               "a follower (the geometric controller flies its own reference)")
     seeds = np.random.SeedSequence(scenario.seed).spawn(3 * nv)  # each vehicle's noise, its wind, its link
-    law = None
-    if packed.law is not None:  # numba's JIT, handed the registered law's compiled functions
-        from ..control.registry import quiet_first_class_functions
+    from ..control.registry import quiet_first_class_functions, unused_law
 
-        quiet_first_class_functions()
-        law = packed.law.compiled()
+    quiet_first_class_functions()
+    # numba's JIT, handed the registered law's compiled functions, or a pair no vehicle calls: one
+    # compiled loop for both (a loop for None would compile apart, as long again)
+    law = packed.law.compiled() if packed.law is not None else unused_law()
     rows = [rigid_body_row(v.params) for v in vehicles]
     bodies = np.zeros((nv, R.NF))
     for i, v in enumerate(vehicles):
