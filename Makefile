@@ -13,10 +13,19 @@ DEV_STAMP := $(VENV)/.dev-installed
 # environment's own numba, the one whose JIT the tests compare it with bit for bit. The extras a
 # reproduction needs only (`all`); the test tools come with `make test` ($(DEV_STAMP)).
 # --no-compile: pip byte-compiles every module of every package it installs (17 of the 26 s its
-# installs take here); Python compiles the few a run imports at their first import instead.
+# installs take here); Python compiles the few a run imports at their first import instead, and
+# writes them: make's commands write bytecode even where PYTHONDONTWRITEBYTECODE says not to (as on
+# this project's machines), else every process would compile numba, numpy, pandas and matplotlib
+# from source again (1.2 s for numba alone, against 0.3 s from its bytecode).
+# The environment is made without pip (ensurepip's own install of it takes 4 s) and this Python's
+# pip installs the latest into it; where this Python has no pip (or one older than 22.3, without
+# --python), ensurepip's.
+unexport PYTHONDONTWRITEBYTECODE
+BASE_PACKAGES := pip 'setuptools>=77' 'numba>=0.59' 'numpy>=1.26'
 $(STAMP): pyproject.toml setup.py
-	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --no-compile --upgrade pip 'setuptools>=77' 'numba>=0.59' 'numpy>=1.26'
+	$(PYTHON) -m venv --without-pip $(VENV)
+	$(PYTHON) -m pip --python $(PY) install -q --no-compile --upgrade $(BASE_PACKAGES) 2>/dev/null || \
+		($(PY) -m ensurepip > /dev/null && $(PY) -m pip install -q --no-compile --upgrade $(BASE_PACKAGES))
 	$(PY) -m pip install -q --no-compile --no-build-isolation -e '.[all]'
 	touch $(STAMP)
 
