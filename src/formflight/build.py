@@ -98,6 +98,12 @@ def entry_signatures() -> dict:
 PRECOMPILE = {"scalar": ("run_one", "run_range", "tracking_step"), "lanes": ("run_range_lanes",)}
 
 
+#: The flight part's niceness (:func:`precompile`): on two cores it then gets about 0.4 of one while the
+#: two other parts compile (CFS weights 526 against 1024 each), so that what is left of it fills the
+#: module's compilation.
+FLIGHT_NICENESS = 3
+
+
 def entry_targets() -> dict:
     """The jitted functions the module's entry points call, by entry name."""
     from .sim import kernel as K
@@ -113,6 +119,11 @@ def precompile(part: str) -> None:
     full rigid body's loop, by a short flight of ``crazyflie-circle`` under each law of the robustness
     study (one compiled loop serves built-in and registered laws, see :func:`formflight.sim.flight.fly`)."""
     if part == "flight":
+        # the module's compilation waits for the other parts, not for this one: at a lower priority this
+        # part takes a core's leftovers while they compile, and the core the module's compilation (one
+        # process) leaves free after them
+        if hasattr(os, "nice"):
+            os.nice(FLIGHT_NICENESS)
         from .scenarios.files import load
         from .sim import engine
         from .study.experiment import with_kind
@@ -273,10 +284,39 @@ def _compile(work: Path) -> tuple[Path, str]:
         cc.export(name, signature)(_entry(name, targets[name], len(signature.args)))
     pycc_compiler.Flags = GilFreeFlags  # for this process's one compilation (see the module docstring)
     try:
-        cc.compile()
+        _compile_overlapped(cc)
     finally:
         pycc_compiler.Flags = flags_class
     return work / cc.output_file, cc.target_cpu
+
+
+#: The steps of ``CC.compile`` that :func:`_compile_overlapped` takes one by one.
+_CC_STEPS = ("_compile_object_files", "_compile_mixins", "_get_extra_ldflags", "_toolchain", "_output_dir")
+
+
+def _compile_overlapped(cc) -> None:
+    """``cc.compile()`` with its two independent steps at once: numba's C helpers (pycc's mixins, 3 s of
+    the C compiler, a process) compiled on a thread while LLVM emits the kernel's object code on this one
+    (llvmlite calls LLVM through ctypes, which lets the thread run meanwhile); then the link, as pycc
+    does. Where pycc has not these steps, ``cc.compile()`` as it is."""
+    if not all(hasattr(cc, step) for step in _CC_STEPS):
+        cc.compile()
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    toolchain = cc._toolchain
+    toolchain.verbose = cc.verbose
+    build_dir = tempfile.mkdtemp(prefix=f"pycc-build-{loader.MODULE}-")
+    try:
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            mixins = pool.submit(cc._compile_mixins, build_dir)
+            objects, exports = cc._compile_object_files(build_dir)
+            objects = objects + mixins.result()
+        toolchain.link_shared(os.path.join(cc._output_dir, cc.output_file), objects, toolchain.get_python_libraries(),
+                              toolchain.get_python_library_dirs(), export_symbols=exports,
+                              extra_ldflags=cc._get_extra_ldflags())
+    finally:
+        shutil.rmtree(build_dir, ignore_errors=True)
 
 
 def _load_module(path: Path):
