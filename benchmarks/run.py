@@ -429,6 +429,28 @@ def bench_cold_start() -> dict:
             "jit_cold_no_figures_s": jit_first, "jit_warm_no_figures_s": jit_second}
 
 
+def bench_make_run() -> dict:
+    """``make run`` on a fresh clone of the committed tree (``git clone`` of HEAD into a new folder): a new
+    environment, the install with the kernel's build, and the reproduction into ``out/``, as a newcomer runs
+    it; the install's part is until ``.venv/.installed`` is written, the reproduction's the rest."""
+    with tempfile.TemporaryDirectory() as tmp:
+        clone = Path(tmp) / "formflight"
+        subprocess.run(["git", "clone", "-q", str(HERE.parent), str(clone)], check=True)
+        env = {k: v for k, v in os.environ.items() if not k.startswith(("FORMFLIGHT_", "NUMBA_", "PYTHONPATH",
+                                                                         "VIRTUAL_ENV"))}
+        t0 = time.time()
+        done = subprocess.run(["make", "run"], cwd=clone, env=env, capture_output=True, text=True)
+        total = time.time() - t0
+        if done.returncode != 0:
+            return {"available": False, "why": f"make run failed (exit {done.returncode}): {done.stderr[-500:]}"}
+        install = (clone / ".venv" / ".installed").stat().st_mtime - t0
+        meta = json.loads((clone / "src" / "formflight" / "_kernel_aot.json").read_text())
+    return {"available": True, "what": "make run on a fresh clone of the committed tree (environment, install with "
+                                       "the kernel's build, reproduction into out/)",
+            "total_s": total, "install_s": install, "reproduction_s": total - install,
+            "kernel_compile_s": meta.get("compile_s")}
+
+
 def bench_memory() -> dict:
     """The 1000-run batch's peak resident memory in a new process: its ``VmHWM`` (the peak of the process's
     own memory since its exec; ``ru_maxrss`` would carry over the parent's resident size at the fork, which
@@ -636,6 +658,12 @@ def write(results: dict, out: Path) -> None:
              "environment, build included). On numba's JIT alone, with a fresh cache (`FORMFLIGHT_KERNEL=jit`, "
              f"as where the module could not be built): first call {c['jit_cold_no_figures_s']:.1f} s "
              f"(compilation included), second {c['jit_warm_no_figures_s']:.1f} s.\n")
+    mr = results.get("make_run")
+    if mr and mr.get("available"):
+        L.append(f"{mr['what']}: {mr['total_s']:.1f} s, of which the install {mr['install_s']:.1f} s (the kernel's "
+                 f"build {mr['kernel_compile_s']} s of it) and the reproduction {mr['reproduction_s']:.1f} s.\n")
+    elif mr:
+        L.append(f"make run on a fresh clone: not measured ({mr['why']}).\n")
     mem = results["memory"]
     L.append(f"## 6. Memory\n\n{mem['what']}: {mem['peak_rss_mb']:.0f} MB.\n")
     rl = results.get("registered_law")
@@ -800,7 +828,7 @@ def main() -> None:
              ("crazyflow", lambda: bench_crazyflow(a.quick)), ("registered_law", lambda: bench_registered_law(a.quick)),
              ("flight", lambda: bench_flight(a.quick)), ("robustness", lambda: bench_robustness(a.quick)),
              ("sweep", lambda: bench_sweep(a.quick)), ("many", lambda: bench_many(a.quick)),
-             ("cold_start", bench_cold_start), ("memory", bench_memory), ("profile", bench_profile),
+             ("cold_start", bench_cold_start), ("make_run", bench_make_run), ("memory", bench_memory), ("profile", bench_profile),
              ("ceiling", bench_ceiling)]
     for name, fn in steps:
         print(f"benchmark: {name} ...", file=sys.stderr, flush=True)
@@ -859,6 +887,25 @@ def main() -> None:
     tg.append({"what": f"1000-vehicle formation, 60 s at dt = 1e-3 (from {mv['flight_s']:g} s flown)",
                "measured": f"{mv['sixty_seconds_s']:.0f} s", "target": f"<= {TARGETS['many_1000_vehicles_60s_s']:.0f} s",
                "met": mv["sixty_seconds_s"] <= TARGETS["many_1000_vehicles_60s_s"]})
+    # issue 20 (speed on every machine): its four targets, as it states them
+    if b1000 and cf1000:
+        tg.append({"what": "issue 20: 1000-run batch at least 2x crazyflow's 1000 worlds (same run)",
+                   "measured": f"{ratio:.2f}x", "target": ">= 2x", "met": ratio >= 2.0})
+    if res["rotorpy"].get("available"):
+        one = res["rotorpy"]["formflight_steps_per_s"]
+        tg.append({"what": "issue 20: one run, experiment 1 at 1 kHz, one vehicle, one core (full recording; section 4)",
+                   "measured": f"{one:,.0f}", "target": ">= 1,000,000", "met": one >= 1_000_000})
+    formation = res["formation"]["vehicle_steps_per_s"]
+    tg.append({"what": "issue 20: paper-formation, vehicle-steps/s", "measured": f"{formation:,.0f}",
+               "target": ">= 1,000,000", "met": formation >= 1_000_000})
+    mr = res["make_run"]
+    if mr.get("available"):
+        tg.append({"what": f"issue 20: make run on a fresh clone (install {mr['install_s']:.0f} s, reproduction "
+                           f"{mr['reproduction_s']:.0f} s)", "measured": f"{mr['total_s']:.0f} s", "target": "<= 120 s",
+                   "met": mr["total_s"] <= 120.0})
+    tg.append({"what": "issue 20: first `formflight run` after `pip install`", "measured":
+               f"{res['cold_start']['cold_no_figures_s']:.1f} s", "target": "<= 5 s",
+               "met": res["cold_start"]["cold_no_figures_s"] <= 5.0})
     res["targets"] = tg
     write(res, Path(a.out))
     print((Path(a.out) / "RESULTS.md").read_text())
