@@ -42,7 +42,7 @@ from ..model.rigid_body import (
 from ..model.rotors import prioritized_rotor_thrusts
 from . import layout as L
 from .bundles import Inputs, Stepwise
-from .kernel import fill_time_cache, summarise, true_disturbance, vehicle_step_law
+from .kernel import fill_time_cache, flush_records, summarise, true_disturbance, vehicle_step_law
 
 
 class Flight(NamedTuple):
@@ -90,6 +90,10 @@ class Flight(NamedTuple):
     command1: np.ndarray  # (4,) work: one vehicle's rotor speed commands
     disturbance1: np.ndarray  # (1, 3, 6) work: one vehicle's disturbances at t, t + dt/2, t + dt
     wind1: np.ndarray  # (3,) work: one vehicle's wind at a stage
+    staged_state: np.ndarray  # (B, V, NS) records staged row-major, written out B at a time
+    staged_aux: np.ndarray  # (B, V, NA)
+    staged_rotor: np.ndarray  # (B, V, 4)
+    every_vehicle: np.ndarray  # (V,) int: R_RUN each (kernel.flush_records writes every vehicle's rows)
 
 
 class FlightSchedule(NamedTuple):
@@ -160,14 +164,14 @@ def _rotor_commands(t, i, flight, held, arm):
 
 
 @jit_inline
-def _record(t, r, i, flight, ctrl, arm):
-    """Record r of vehicle i: its true 12-state, the controller's states and signals, the delivered
-    wrench (as u1 ... u4) and the rotor speeds."""
-    out = flight.rec_state
+def _record(t, p, i, flight, ctrl, arm):
+    """Vehicle i's record into the staged slot p (``flight.staged_*[p, i]``): its true 12-state, the
+    controller's states and signals, the delivered wrench (as u1 ... u4) and the rotor speeds."""
+    out = flight.staged_state[p, i]
     for j in range(L.NPLANT):
-        out[i, j, r] = flight.measured[i, j]
+        out[j] = flight.measured[i, j]
     for j in range(L.NPLANT, L.NS):
-        out[i, j, r] = ctrl.x[i, j]
+        out[j] = ctrl.x[i, j]
     if flight.row[i, R.B_ROTORS] > 0.0:
         for q in range(4):
             flight.eff[q] = flight.fault_eff[i, q] if t >= flight.fault_time[i, q] else 1.0
@@ -177,14 +181,25 @@ def _record(t, r, i, flight, ctrl, arm):
     else:
         thrust, tx, ty, tz = (flight.command[i, 0], flight.command[i, 1], flight.command[i, 2],
                               flight.command[i, 3])
-    out[i, L.ACT, r] = thrust
-    out[i, L.ACT + 1, r] = tx / arm[i]
-    out[i, L.ACT + 2, r] = ty / arm[i]
-    out[i, L.ACT + 3, r] = tz
+    out[L.ACT] = thrust
+    out[L.ACT + 1] = tx / arm[i]
+    out[L.ACT + 2] = ty / arm[i]
+    out[L.ACT + 3] = tz
     for j in range(L.NA):
-        flight.rec_aux[i, j, r] = ctrl.aux[i, j]
+        flight.staged_aux[p, i, j] = ctrl.aux[i, j]
     for q in range(4):
-        flight.rec_rotor[i, q, r] = flight.body[i, R.F_ROTOR + q]
+        flight.staged_rotor[p, i, q] = flight.body[i, R.F_ROTOR + q]
+
+
+@jit
+def _flush(flight, ir0, n):
+    """The ``n`` staged records into the recordings from record ``ir0`` on (:func:`formflight.sim.kernel.flush_records`:
+    one record straight into the column-major recordings touched a cache line and a page per signal). Every
+    vehicle's rows are written; a stopped vehicle's, stale, land after its last record, which
+    :func:`simulate_flight` fills with NaN."""
+    flush_records(flight.staged_state, flight.rec_state, ir0, n, flight.every_vehicle)
+    flush_records(flight.staged_aux, flight.rec_aux, ir0, n, flight.every_vehicle)
+    flush_records(flight.staged_rotor, flight.rec_rotor, ir0, n, flight.every_vehicle)
 
 
 @jit_inline
@@ -290,6 +305,8 @@ def fly(law, flight, ctrl, inputs, sched, arm):
         measured_state(flight.body[i], flight.measured[i])
         flight.psi_turns[i] = 2.0 * math.pi * round((X[i, L.PSI] - flight.measured[i, 5]) / (2.0 * math.pi))
         flight.psi_last[i] = 0.0
+    pending = 0  # records staged, the first of them record ir0
+    ir0 = 0
     for k in range(n + 1):
         t = k * dt
         for i in range(nv):
@@ -341,9 +358,15 @@ def fly(law, flight, ctrl, inputs, sched, arm):
                     X[i, j] = flight.measured[i, j]
             summarise(t, X, ctrl.aux, flight.summary, sched.band, sched.t_steady, role)
         if k % re == 0:
+            if pending == 0:
+                ir0 = k // re
             for i in range(nv):
                 if role[i] == L.R_RUN:
-                    _record(t, k // re, i, flight, ctrl, arm)
+                    _record(t, pending, i, flight, ctrl, arm)
+            pending += 1
+            if pending == flight.staged_state.shape[0]:
+                _flush(flight, ir0, pending)
+                pending = 0
         if k == n:
             break
         stop = False
@@ -355,6 +378,8 @@ def fly(law, flight, ctrl, inputs, sched, arm):
                 stop = sched.together
         if stop:
             break
+    if pending > 0:  # the records still staged (the end, or a stop)
+        _flush(flight, ir0, pending)
 
 
 @jit
@@ -448,6 +473,7 @@ def simulate_flight(scenario):
             wind[i] = v.wind.series(2 * n + 1, sim.dt / 2, seeds[nv + i])
     faults = [np.stack(f) for f in zip(*(fault_arrays(v.faults, v.params.rotors.speed_max if v.params.rotors
                                                       is not None else np.inf) for v in vehicles))]
+    n_stage = min(L.STAGE_RECORDS, nrec)
     rec_state = np.empty((nv, L.NS, nrec))
     rec_aux = np.empty((nv, L.NA, nrec))
     rec_rotor = np.zeros((nv, 4, nrec))
@@ -468,7 +494,9 @@ def simulate_flight(scenario):
                     np.stack([limits_row(v.limits) for v in vehicles]), np.zeros((nv, 9)), np.zeros((nv, 10)),
                     np.zeros((3, 3, 3)), wind, windy, *faults, np.ones(4), np.zeros(nv), np.zeros(nv),
                     packed.ci[linked, L.I_LEADER].astype(np.int64), np.zeros((nl, int(latency.max(initial=0)) + 1, 12)),
-                    latency + 1, lost, np.zeros(R.NF), np.zeros(12), np.zeros(4), np.zeros((1, 3, 6)), np.zeros(3))
+                    latency + 1, lost, np.zeros(R.NF), np.zeros(12), np.zeros(4), np.zeros((1, 3, 6)), np.zeros(3),
+                    np.zeros((n_stage, nv, L.NS)), np.zeros((n_stage, nv, L.NA)), np.zeros((n_stage, nv, 4)),
+                    np.full(nv, L.R_RUN, dtype=np.int64))
     rows_x = np.vstack([packed.x0[0], np.zeros((nl, L.NS))])
     role = np.concatenate([np.full(nv, L.R_RUN, dtype=np.int64), np.full(nl, L.R_SKIP, dtype=np.int64)])
     ctrl = Stepwise(rows_x, np.zeros((nv + nl, L.NH)), np.zeros((nv + nl, L.NA)), np.zeros((nv + nl, L.NS)),
