@@ -41,7 +41,15 @@ TARGETS = {
     "robustness_350_runs_s": 120.0,
     "sweep_10000_runs_s": 120.0,
     "many_1000_vehicles_60s_s": 60.0,
+    # issue 20 (speed on every machine)
+    "batch1000_over_crazyflow": 2.0,
+    "one_run_vehicle_steps_per_s": 1_000_000,
+    "formation_issue20_vehicle_steps_per_s": 1_000_000,
+    "make_run_s": 120.0,
+    "first_run_s": 5.0,
 }
+#: make run on a fresh clone is given up after this long (a stalled download, say).
+MAKE_RUN_TIMEOUT_S = 1200
 
 
 def spread(ts: list[float]) -> dict:
@@ -405,7 +413,8 @@ def bench_cold_start() -> dict:
         subprocess.run([py, "-m", "pip", "install", "-q", f"{HERE.parent}[all]"], check=True,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         install_s = time.perf_counter() - t
-        meta = json.loads(next((venv / "lib").glob("python*/site-packages/formflight/_kernel_aot.json")).read_text())
+        metas = list((venv / "lib").glob("python*/site-packages/formflight/_kernel_aot.json"))
+        meta = json.loads(metas[0].read_text()) if metas else {}  # none where the module was not built
         env = {k: v for k, v in os.environ.items() if not k.startswith(("FORMFLIGHT_", "NUMBA_", "PYTHONPATH"))}
         env["FORMFLIGHT_KERNEL"] = "aot"  # fail rather than fall back unseen
         first = _cli(["run", "paper-formation", "--out", f"{tmp}/a", "--no-figures"], env, py)
@@ -436,15 +445,22 @@ def bench_make_run() -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         clone = Path(tmp) / "formflight"
         subprocess.run(["git", "clone", "-q", str(HERE.parent), str(clone)], check=True)
+        # as a newcomer's shell has it: none of this process's settings, nor those of the make running the bench
         env = {k: v for k, v in os.environ.items() if not k.startswith(("FORMFLIGHT_", "NUMBA_", "PYTHONPATH",
-                                                                         "VIRTUAL_ENV"))}
+                                                                         "VIRTUAL_ENV", "MAKEFLAGS", "MAKELEVEL",
+                                                                         "MFLAGS"))}
         t0 = time.time()
-        done = subprocess.run(["make", "run"], cwd=clone, env=env, capture_output=True, text=True)
+        try:
+            done = subprocess.run(["make", "run"], cwd=clone, env=env, capture_output=True, text=True,
+                                  timeout=MAKE_RUN_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            return {"available": False, "why": f"make run took over {MAKE_RUN_TIMEOUT_S} s"}
         total = time.time() - t0
         if done.returncode != 0:
             return {"available": False, "why": f"make run failed (exit {done.returncode}): {done.stderr[-500:]}"}
         install = (clone / ".venv" / ".installed").stat().st_mtime - t0
-        meta = json.loads((clone / "src" / "formflight" / "_kernel_aot.json").read_text())
+        meta_path = clone / "src" / "formflight" / "_kernel_aot.json"  # absent where the module was not built
+        meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
     return {"available": True, "what": "make run on a fresh clone of the committed tree (environment, install with "
                                        "the kernel's build, reproduction into out/)",
             "total_s": total, "install_s": install, "reproduction_s": total - install,
@@ -660,8 +676,10 @@ def write(results: dict, out: Path) -> None:
              f"(compilation included), second {c['jit_warm_no_figures_s']:.1f} s.\n")
     mr = results.get("make_run")
     if mr and mr.get("available"):
-        L.append(f"{mr['what']}: {mr['total_s']:.1f} s, of which the install {mr['install_s']:.1f} s (the kernel's "
-                 f"build {mr['kernel_compile_s']} s of it) and the reproduction {mr['reproduction_s']:.1f} s.\n")
+        build = (f" (the kernel's build {mr['kernel_compile_s']} s of it)" if mr.get("kernel_compile_s") is not None
+                 else " (no kernel module built: the JIT's)")
+        L.append(f"{mr['what']}: {mr['total_s']:.1f} s, of which the install {mr['install_s']:.1f} s{build} and the "
+                 f"reproduction {mr['reproduction_s']:.1f} s.\n")
     elif mr:
         L.append(f"make run on a fresh clone: not measured ({mr['why']}).\n")
     mem = results["memory"]
@@ -890,22 +908,25 @@ def main() -> None:
     # issue 20 (speed on every machine): its four targets, as it states them
     if b1000 and cf1000:
         tg.append({"what": "issue 20: 1000-run batch at least 2x crazyflow's 1000 worlds (same run)",
-                   "measured": f"{ratio:.2f}x", "target": ">= 2x", "met": ratio >= 2.0})
+                   "measured": f"{ratio:.2f}x", "target": f">= {TARGETS['batch1000_over_crazyflow']:g}x",
+                   "met": ratio >= TARGETS["batch1000_over_crazyflow"]})
     if res["rotorpy"].get("available"):
         one = res["rotorpy"]["formflight_steps_per_s"]
         tg.append({"what": "issue 20: one run, experiment 1 at 1 kHz, one vehicle, one core (full recording; section 4)",
-                   "measured": f"{one:,.0f}", "target": ">= 1,000,000", "met": one >= 1_000_000})
+                   "measured": f"{one:,.0f}", "target": f">= {TARGETS['one_run_vehicle_steps_per_s']:,}",
+                   "met": one >= TARGETS["one_run_vehicle_steps_per_s"]})
     formation = res["formation"]["vehicle_steps_per_s"]
     tg.append({"what": "issue 20: paper-formation, vehicle-steps/s", "measured": f"{formation:,.0f}",
-               "target": ">= 1,000,000", "met": formation >= 1_000_000})
+               "target": f">= {TARGETS['formation_issue20_vehicle_steps_per_s']:,}",
+               "met": formation >= TARGETS["formation_issue20_vehicle_steps_per_s"]})
     mr = res["make_run"]
     if mr.get("available"):
         tg.append({"what": f"issue 20: make run on a fresh clone (install {mr['install_s']:.0f} s, reproduction "
-                           f"{mr['reproduction_s']:.0f} s)", "measured": f"{mr['total_s']:.0f} s", "target": "<= 120 s",
-                   "met": mr["total_s"] <= 120.0})
+                           f"{mr['reproduction_s']:.0f} s)", "measured": f"{mr['total_s']:.0f} s",
+                   "target": f"<= {TARGETS['make_run_s']:.0f} s", "met": mr["total_s"] <= TARGETS["make_run_s"]})
     tg.append({"what": "issue 20: first `formflight run` after `pip install`", "measured":
-               f"{res['cold_start']['cold_no_figures_s']:.1f} s", "target": "<= 5 s",
-               "met": res["cold_start"]["cold_no_figures_s"] <= 5.0})
+               f"{res['cold_start']['cold_no_figures_s']:.1f} s", "target": f"<= {TARGETS['first_run_s']:.0f} s",
+               "met": res["cold_start"]["cold_no_figures_s"] <= TARGETS["first_run_s"]})
     res["targets"] = tg
     write(res, Path(a.out))
     print((Path(a.out) / "RESULTS.md").read_text())
