@@ -24,8 +24,9 @@ unexport PYTHONDONTWRITEBYTECODE
 BASE_PACKAGES := pip 'setuptools>=77' 'numba>=0.59' 'numpy>=1.26'
 $(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv --without-pip $(VENV)
-	$(PYTHON) -m pip --python $(PY) install -q --no-compile --upgrade $(BASE_PACKAGES) 2>/dev/null || \
-		($(PY) -m ensurepip > /dev/null && $(PY) -m pip install -q --no-compile --upgrade $(BASE_PACKAGES))
+	$(PYTHON) -m pip --python $(PY) install -q --no-compile --upgrade $(BASE_PACKAGES) 2> $(VENV)/bootstrap.log || \
+		($(PY) -m ensurepip > /dev/null && $(PY) -m pip install -q --no-compile --upgrade $(BASE_PACKAGES)) || \
+		(echo "$(PYTHON)'s pip, then ensurepip's, failed; the first said:" >&2; cat $(VENV)/bootstrap.log >&2; exit 1)
 	$(PY) -m pip install -q --no-compile --no-build-isolation -e '.[all]'
 	touch $(STAMP)
 
