@@ -248,3 +248,37 @@ def test_the_build_precompiles_every_entry_point_once():
 
     names = [n for part in build.PRECOMPILE.values() for n in part]
     assert sorted(names) == sorted(build.entry_signatures()) == sorted(build.entry_targets())
+
+
+class _PyccStandIn:
+    """numba.pycc's CC as far as build._compile_overlapped uses it; ``compile`` counts its calls."""
+
+    def __init__(self, out: Path):
+        self._output_dir, self.output_file, self.verbose, self.compiled = str(out), "module.so", False, 0
+
+    def compile(self):
+        self.compiled += 1
+
+
+class _PyccOtherSteps(_PyccStandIn):
+    """A pycc whose steps exist under the same names with other arguments."""
+
+    _toolchain = type("Toolchain", (), {})()
+
+    def _compile_mixins(self):
+        return []
+
+    def _compile_object_files(self):
+        return [], []
+
+    def _get_extra_ldflags(self):
+        return []
+
+
+@pytest.mark.parametrize("stand_in", [_PyccStandIn, _PyccOtherSteps])
+def test_the_module_compiles_as_pycc_does_where_its_steps_are_not_the_ones_taken(stand_in, tmp_path):
+    """_compile_overlapped takes CC.compile's steps one by one; where pycc has not those steps, or they
+    take other arguments, it calls CC.compile itself, once."""
+    cc = stand_in(tmp_path)
+    build._compile_overlapped(cc)
+    assert cc.compiled == 1

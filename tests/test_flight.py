@@ -267,9 +267,11 @@ def test_one_compiled_flight_loop_serves_built_in_and_registered_laws():
     from formflight.study.experiment import with_kind
 
     base = load("crazyflie-circle", {"sim.t_final": 0.01}).scenario
-    for kind in ("nststsm", "pd", "geometric"):
+    ff.simulate(with_kind(base, "nststsm"))
+    compiled = len(flight.fly.signatures)  # (whatever other tests of this process compiled before)
+    for kind in ("pd", "geometric"):
         ff.simulate(with_kind(base, kind))
-    assert len(flight.fly.signatures) == 1
+    assert len(flight.fly.signatures) == compiled
 
 
 def _settle_after_step(res, at=3.0, band=0.02):

@@ -298,23 +298,30 @@ def _compile_overlapped(cc) -> None:
     """``cc.compile()`` with its two independent steps at once: numba's C helpers (pycc's mixins, 3 s of
     the C compiler, a process) compiled on a thread while LLVM emits the kernel's object code on this one
     (llvmlite calls LLVM through ctypes, which lets the thread run meanwhile); then the link, as pycc
-    does. Where pycc has not these steps, ``cc.compile()`` as it is."""
+    does. Where pycc has not these steps, or they take other arguments (a TypeError or AttributeError
+    before the module is written), ``cc.compile()`` as it is."""
     if not all(hasattr(cc, step) for step in _CC_STEPS):
         cc.compile()
         return
     from concurrent.futures import ThreadPoolExecutor
 
-    toolchain = cc._toolchain
-    toolchain.verbose = cc.verbose
+    output = os.path.join(cc._output_dir, cc.output_file)
     build_dir = tempfile.mkdtemp(prefix=f"pycc-build-{loader.MODULE}-")
     try:
-        with ThreadPoolExecutor(max_workers=1) as pool:
-            mixins = pool.submit(cc._compile_mixins, build_dir)
-            objects, exports = cc._compile_object_files(build_dir)
-            objects = objects + mixins.result()
-        toolchain.link_shared(os.path.join(cc._output_dir, cc.output_file), objects, toolchain.get_python_libraries(),
-                              toolchain.get_python_library_dirs(), export_symbols=exports,
-                              extra_ldflags=cc._get_extra_ldflags())
+        try:
+            toolchain = cc._toolchain
+            toolchain.verbose = cc.verbose
+            with ThreadPoolExecutor(max_workers=1) as pool:
+                mixins = pool.submit(cc._compile_mixins, build_dir)
+                objects, exports = cc._compile_object_files(build_dir)
+                objects = objects + mixins.result()
+            toolchain.link_shared(output, objects, toolchain.get_python_libraries(),
+                                  toolchain.get_python_library_dirs(), export_symbols=exports,
+                                  extra_ldflags=cc._get_extra_ldflags())
+        except (TypeError, AttributeError):
+            if os.path.exists(output):
+                raise
+            cc.compile()
     finally:
         shutil.rmtree(build_dir, ignore_errors=True)
 

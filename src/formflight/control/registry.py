@@ -328,7 +328,8 @@ def unused_law() -> tuple:
     body's loop, :func:`formflight.sim.flight.fly`)."""
     with _lock:
         if not _unused_pair:
-            _unused_pair.append((_compile("unused", "term", _no_rates), _compile("unused", "rates", _no_rates)))
+            unused = _compile("unused", "term and rates", _no_rates)
+            _unused_pair.append((unused, unused))
         return _unused_pair[0]
 
 
