@@ -372,6 +372,13 @@ def bench_rotorpy(quick: bool) -> dict:
 WARM_CALLS = 5
 
 
+def newcomer_env(*also: str) -> dict:
+    """This process's environment without the settings that would steer a new install or run: formflight's
+    and numba's variables, ``PYTHONPATH``, and any variable starting with one of ``also``."""
+    drop = ("FORMFLIGHT_", "NUMBA_", "PYTHONPATH", *also)
+    return {k: v for k, v in os.environ.items() if not k.startswith(drop)}
+
+
 def _cli(args: list[str], env: dict, python: str = sys.executable) -> float:
     t = time.perf_counter()
     subprocess.run([python, "-m", "formflight.cli", *args], env=env, check=True,
@@ -415,7 +422,7 @@ def bench_cold_start() -> dict:
         install_s = time.perf_counter() - t
         metas = list((venv / "lib").glob("python*/site-packages/formflight/_kernel_aot.json"))
         meta = json.loads(metas[0].read_text()) if metas else {}  # none where the module was not built
-        env = {k: v for k, v in os.environ.items() if not k.startswith(("FORMFLIGHT_", "NUMBA_", "PYTHONPATH"))}
+        env = newcomer_env()
         env["FORMFLIGHT_KERNEL"] = "aot"  # fail rather than fall back unseen
         first = _cli(["run", "paper-formation", "--out", f"{tmp}/a", "--no-figures"], env, py)
         # later calls: several, each in a new process and a new output folder (the median is the figure)
@@ -446,9 +453,7 @@ def bench_make_run() -> dict:
         clone = Path(tmp) / "formflight"
         subprocess.run(["git", "clone", "-q", str(HERE.parent), str(clone)], check=True)
         # as a newcomer's shell has it: none of this process's settings, nor those of the make running the bench
-        env = {k: v for k, v in os.environ.items() if not k.startswith(("FORMFLIGHT_", "NUMBA_", "PYTHONPATH",
-                                                                         "VIRTUAL_ENV", "MAKEFLAGS", "MAKELEVEL",
-                                                                         "MFLAGS"))}
+        env = newcomer_env("VIRTUAL_ENV", "MAKEFLAGS", "MAKELEVEL", "MFLAGS")
         t0 = time.time()
         try:
             done = subprocess.run(["make", "run"], cwd=clone, env=env, capture_output=True, text=True,
