@@ -1,6 +1,9 @@
 """The command line on the shipped scenarios, and its answers to bad input."""
 
 import json
+import os
+import subprocess
+import sys
 from importlib import resources
 
 import jsonschema
@@ -284,3 +287,20 @@ def test_vector_figures_on_request(tmp_path):
     names = sorted(p.name for p in (out / "figures").iterdir())
     assert names and all(n.endswith((".svg", ".pdf")) for n in names)
     assert len([n for n in names if n.endswith(".svg")]) == len([n for n in names if n.endswith(".pdf")]) == 8
+
+
+def test_an_interrupt_that_escaped_a_string_exec_still_exits_130(tmp_path):
+    """CPython remembers a KeyboardInterrupt that escaped an ``exec`` or ``eval`` of a string
+    (dataclasses, namedtuple and multiprocessing's shared values build their code that way) and, when
+    the main module was run with ``-m`` (``python -m formflight.cli``), sends itself SIGINT at exit
+    even though the exception was caught: a Ctrl-C that landed there ended the run by the signal
+    (exit status -2 to Python's subprocess) instead of 130 (found by the Ctrl-C test, on CI, once)."""
+    (tmp_path / "interrupted_in_exec.py").write_text(
+        "import formflight.cli as cli, formflight.scenarios.files as files\n"
+        "files.shipped = lambda: exec('raise KeyboardInterrupt')\n"
+        "cli.main(['list'])\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-m", "interrupted_in_exec"], capture_output=True, text=True,
+                          timeout=120, env=env, cwd=tmp_path)
+    assert proc.returncode == 130, (proc.returncode, proc.stderr)
+    assert proc.stderr == "\nformflight: interrupted (SIGINT); nothing was left behind\n"

@@ -20,6 +20,7 @@ from click.testing import CliRunner
 
 import formflight as ff
 from formflight.cli import EXIT_STATUS, main
+from formflight.core.signals import STOPPING, signals_held
 from formflight.sim import engine
 from formflight.study import outputs
 
@@ -261,3 +262,54 @@ def test_a_background_call_returns_its_value_and_raises_its_error():
     t0 = time.perf_counter()
     sleeper.stop()
     assert not sleeper._proc.is_alive() and time.perf_counter() - t0 < 30.0
+
+
+def _stopping_state():
+    return signal.pthread_sigmask(signal.SIG_BLOCK, ()), {s: signal.getsignal(s) for s in STOPPING}
+
+
+def test_a_signal_handled_as_the_hold_begins_leaves_the_mask_as_it_was(monkeypatch):
+    """Python runs a pending signal's handler inside ``pthread_sigmask`` after the mask has changed:
+    an interrupt raised there, as the hold began, used to leave the stop signals blocked for good
+    (every later Ctrl-C, and every process started later, held back)."""
+    before = _stopping_state()
+    real = signal.pthread_sigmask
+    raised = []
+
+    def raises_once_blocked(how, mask):
+        old = real(how, mask)
+        if how == signal.SIG_BLOCK and set(mask) == set(STOPPING) and not raised:
+            raised.append(how)
+            raise KeyboardInterrupt  # after the change, as a handler run at the call would
+        return old
+
+    monkeypatch.setattr(signal, "pthread_sigmask", raises_once_blocked)
+    with pytest.raises(KeyboardInterrupt):
+        with signals_held():
+            pytest.fail("the block ran although its entry was interrupted")
+    monkeypatch.setattr(signal, "pthread_sigmask", real)
+    assert _stopping_state() == before
+
+
+@pytest.mark.parametrize("cut", [0, 1, 2], ids=lambda k: f"handler{k}")
+def test_a_signal_handled_as_the_hold_ends_still_puts_everything_back(monkeypatch, cut):
+    """Python runs a pending signal's handler inside ``signal.signal`` before the handler changes: an
+    interrupt raised while the hold put the handlers back used to leave the rest of them noting
+    signals that nobody would hand on, and the mask blocked. It is raised once all is put back."""
+    before = _stopping_state()
+    real = signal.signal
+    restoring = []
+
+    def raises_once(sig, handler):
+        if getattr(handler, "__name__", "") != "note":  # putting a handler back
+            restoring.append(sig)
+            if len(restoring) == cut + 1:
+                raise KeyboardInterrupt  # before the change, as a handler run at the call would
+        return real(sig, handler)
+
+    monkeypatch.setattr(signal, "signal", raises_once)
+    with pytest.raises(KeyboardInterrupt):
+        with signals_held():
+            pass
+    monkeypatch.setattr(signal, "signal", real)
+    assert _stopping_state() == before

@@ -33,6 +33,25 @@ DEBUG_ENV = "FORMFLIGHT_DEBUG"
 STOP_OUTCOME = {"SIGINT": "interrupted", "SIGTERM": "terminated", "SIGHUP": "hung up"}
 
 
+def _forget_interrupts() -> None:
+    """Make the process end with the status it exits with, even after a caught KeyboardInterrupt.
+
+    CPython (3.8 and later) remembers a KeyboardInterrupt that escaped an ``exec`` or ``eval`` of a
+    string, which dataclasses, namedtuple and multiprocessing's shared values use to build their code,
+    and, where the main module was run with ``-m`` (``python -m formflight.cli``), sends itself SIGINT
+    at exit although the exception was caught: a Ctrl-C that landed there ended the process by the
+    signal, not with the status the command line promises. Running an empty string first clears
+    that memory.
+    """
+    exec("")
+
+
+def _exit(status: int) -> None:
+    """End the process with ``status`` (see :func:`_forget_interrupts`)."""
+    _forget_interrupts()
+    sys.exit(status)
+
+
 class _Fail(click.ClickException):
     exit_code = 2
 
@@ -52,7 +71,7 @@ class _Group(click.Group):
 
         def fail(status: int, line: str):
             click.echo(f"formflight: {line}", err=True)
-            sys.exit(status)
+            _exit(status)
 
         def stopped() -> None:  # a signal's exception that surfaced as another one: the signal's status
             sig = signal_received()
@@ -64,10 +83,13 @@ class _Group(click.Group):
             status = super().main(argv, prog_name, complete_var, standalone_mode=False, **extra)
         except click.exceptions.Exit as e:
             status = e.exit_code
+        except SystemExit:  # a command's own status (1: a simulation diverged)
+            _forget_interrupts()
+            raise
         except click.ClickException as e:  # usage errors (and _Fail): one line, exit 2
             if isinstance(e, _Fail):
                 e.show()
-                sys.exit(2)
+                _exit(2)
             sub = e.ctx.command_path.partition(" ")[2] if getattr(e, "ctx", None) else ""  # (prog name aside)
             fail(2, f"error: {e.format_message()} (formflight {sub + ' ' if sub else ''}--help)")
         except (click.exceptions.Abort, KeyboardInterrupt):
@@ -94,7 +116,7 @@ class _Group(click.Group):
             if debug:
                 raise
             fail(4, f"internal error: {type(e).__name__}: {e} (run with --debug for the traceback, and report it)")
-        sys.exit(status or 0)
+        _exit(status or 0)
 
 
 def _guard(fn):

@@ -31,22 +31,44 @@ def signals_held():
         if signum not in noted:
             noted.append(signum)
 
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, STOPPING)
+    # Python runs the handler of a signal that arrived meanwhile inside pthread_sigmask and signal.signal,
+    # after the one has changed the mask and before the other changes the handler: taken first, the mask
+    # is put back whatever the block's entry raises, and each handler is put back even if one raises.
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, ())
     previous = {}
+    raised: list[BaseException] = []
     try:
+        signal.pthread_sigmask(signal.SIG_BLOCK, STOPPING)
         for s in STOPPING:
             previous[s] = signal.signal(s, note)
         yield
     finally:
         for s, handler in previous.items():
-            signal.signal(s, handler)
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+            _made_to_take_effect(raised, signal.signal, s, handler)
+        _made_to_take_effect(raised, signal.pthread_sigmask, signal.SIG_SETMASK, old)
         for s in noted:
             handler = previous[s]
-            if callable(handler):
-                handler(s, None)
-            elif handler == signal.SIG_DFL:
-                os.kill(os.getpid(), s)  # its default action, now that it is no longer blocked
+            try:
+                if callable(handler):
+                    handler(s, None)
+                elif handler == signal.SIG_DFL:
+                    os.kill(os.getpid(), s)  # its default action, now that it is no longer blocked
+            except BaseException as err:  # (raised once every noted signal is handed on)
+                raised.append(err)
+        if raised:
+            raise raised[0]
+
+
+def _made_to_take_effect(raised: list[BaseException], fn, *args) -> None:
+    """``fn(*args)``, ``signal.signal`` or ``signal.pthread_sigmask``, called until it returns: the
+    exception a signal's handler raises inside it (Python runs handlers there, before the one changes
+    the handler and after the other has changed the mask) is appended to ``raised``."""
+    while True:
+        try:
+            fn(*args)
+            return
+        except BaseException as err:  # (raised by signals_held once everything is put back)
+            raised.append(err)
 
 
 def as_worker() -> None:
