@@ -134,7 +134,7 @@ class LaneScratch(NamedTuple):
     lanes: np.ndarray  # int (W,): the batch run of each lane
 
 
-@jit_inline
+@jit
 def lane_time_block(nl, kb, schedule, sampled, P2, n_seg, waves, TC):
     """The time cache of every lane at the half-step times of steps kb to kb + TB into ``TC``:
     :func:`formflight.sim.kernel.fill_time_cache` for one vehicle without a leader, with the sines
@@ -146,6 +146,7 @@ def lane_time_block(nl, kb, schedule, sampled, P2, n_seg, waves, TC):
     every lane's parameters; ``waves[r]`` is 0 where no lane has a sine on segment (or axis) r,
     whose sine is then not computed (the scalar kernel skips it too, lane by lane).
     """
+    prefer_512_bit_vectors()  # (a function of its own: its loops as wide as run_group's)
     rbase = 6 * n_seg * L.ND
     for h in range(2 * TB + 1):
         kk = kb + h // 2
@@ -234,7 +235,7 @@ def lane_time(Z, nl, TC, hc):
         Z[Z_C * W + i] = src[i]
 
 
-@jit_inline
+@jit
 def lane_derivative(Z, nl, obs):
     """Rates ``Z[(ko + s) * W + l]`` of the states ``Z[(xs + s) * W + l]`` of every lane, at the time-cache
     entry in ``Z_C`` with the held outputs: :func:`formflight.sim.kernel.vehicle_derivative` for one
@@ -244,6 +245,7 @@ def lane_derivative(Z, nl, obs):
     so that LLVM sees the distance between any two of them and vectorises each loop over the
     lanes without run-time overlap checks (with a run-time row it did not).
     """
+    prefer_512_bit_vectors()  # (a function of its own: its loops as wide as run_group's)
     xs = Z_XS
     ko = Z_KD
     t = Z_T
@@ -419,10 +421,11 @@ def lane_law_terms(Z, nl, j0, hrow, obs):
                 Z[(hrow + L.H_U + 1 + a) * W + l] = saturate(u, -lim, lim)
 
 
-@jit_inline
+@jit
 def lane_update(Z, nl, obs):
     """The controller update of every lane (:func:`formflight.sim.kernel.vehicle_update` for one vehicle
     without a leader): held outputs into ``Z_H``, auxiliary signals into ``Z_A``."""
+    prefer_512_bit_vectors()  # (a function of its own: its loops as wide as run_group's)
     hrow = Z_H
     t = Z_T
     ref = Z_C + C_REF

@@ -89,8 +89,9 @@ def prefer_512_bit_vectors(typingctx):
 
     LLVM's tuning for Skylake-class CPUs with AVX-512 vectorises loops 256 bits wide (4
     doubles) unless a function asks for more, as clang's ``-mprefer-vector-width=512`` does
-    with this attribute. Only :func:`formflight.sim.lanes.run_group` asks (docs/performance.md,
-    "vector width"). On CPUs without AVX-512 the attribute changes nothing. Element-wise
+    with this attribute. Only :func:`formflight.sim.lanes.run_group` and the three per-stage
+    functions it calls ask (docs/performance.md, "vector width"). On CPUs without AVX-512 the
+    attribute changes nothing. Element-wise
     arithmetic gives the same bits at any width.
     """
 
