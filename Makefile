@@ -21,13 +21,26 @@ DEV_STAMP := $(VENV)/.dev-installed
 # pip installs the latest into it; where this Python has no pip (or one older than 22.3, without
 # --python), ensurepip's.
 unexport PYTHONDONTWRITEBYTECODE
+# The kernel's build needs numba and numpy only, the bootstrap's: the other dependencies install
+# meanwhile, by a second pip that may not change those two (constraints.txt), or, where that one
+# fails, after the build without that constraint.
+# The package's dependencies and its `all` extra, read from pyproject.toml:
+requirements = $(PY) -c "import tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; \
+	print('\n'.join(p['dependencies'] + p['optional-dependencies']['all']))"
 BASE_PACKAGES := pip 'setuptools>=77' 'numba>=0.59' 'numpy>=1.26'
 $(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv --without-pip $(VENV)
 	$(PYTHON) -m pip --python $(PY) install -q --no-compile --upgrade $(BASE_PACKAGES) 2> $(VENV)/bootstrap.log || \
 		($(PY) -m ensurepip > /dev/null && $(PY) -m pip install -q --no-compile --upgrade $(BASE_PACKAGES)) || \
 		(echo "$(PYTHON)'s pip, then ensurepip's, failed; the first said:" >&2; cat $(VENV)/bootstrap.log >&2; exit 1)
-	$(PY) -m pip install -q --no-compile --no-build-isolation -e '.[all]'
+	$(requirements) > $(VENV)/requirements.txt
+	$(PY) -c "from importlib.metadata import version; print('\n'.join(f'{p}=={version(p)}' for p in ('numpy', 'numba')))" \
+		> $(VENV)/constraints.txt
+	($(PY) -m pip install -q --no-compile -r $(VENV)/requirements.txt -c $(VENV)/constraints.txt > $(VENV)/deps.log 2>&1; \
+		echo $$? > $(VENV)/deps.status) & \
+	$(PY) -m pip install -q --no-compile --no-build-isolation --no-deps -e .; built=$$?; wait; \
+		test $$built = 0 && { test "$$(cat $(VENV)/deps.status)" = 0 || \
+			$(PY) -m pip install -q --no-compile -r $(VENV)/requirements.txt; }
 	touch $(STAMP)
 
 # an extra alone, read from pyproject.toml: reinstalling the package would rebuild the kernel
