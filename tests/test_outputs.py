@@ -291,11 +291,13 @@ def test_a_signal_handled_as_the_hold_begins_leaves_the_mask_as_it_was(monkeypat
     assert _stopping_state() == before
 
 
+@pytest.mark.parametrize("when", ["before", "after"])
 @pytest.mark.parametrize("cut", [0, 1, 2], ids=lambda k: f"handler{k}")
-def test_a_signal_handled_as_the_hold_ends_still_puts_everything_back(monkeypatch, cut):
-    """Python runs a pending signal's handler inside ``signal.signal`` before the handler changes: an
-    interrupt raised while the hold put the handlers back used to leave the rest of them noting
-    signals that nobody would hand on, and the mask blocked. It is raised once all is put back."""
+def test_a_signal_handled_as_the_hold_ends_still_puts_everything_back(monkeypatch, cut, when):
+    """Python runs a pending signal's handler inside ``signal.signal`` before the handler changes, and
+    between bytecodes, so also just after the call: an interrupt raised while the hold put the handlers
+    back used to leave the rest of them noting signals that nobody would hand on, and the mask
+    blocked. It is raised once all is put back."""
     before = _stopping_state()
     real = signal.signal
     restoring = []
@@ -304,7 +306,9 @@ def test_a_signal_handled_as_the_hold_ends_still_puts_everything_back(monkeypatc
         if getattr(handler, "__name__", "") != "note":  # putting a handler back
             restoring.append(sig)
             if len(restoring) == cut + 1:
-                raise KeyboardInterrupt  # before the change, as a handler run at the call would
+                if when == "after":
+                    real(sig, handler)
+                raise KeyboardInterrupt  # as a handler run at the call, or just after it, would
         return real(sig, handler)
 
     monkeypatch.setattr(signal, "signal", raises_once)
@@ -312,4 +316,20 @@ def test_a_signal_handled_as_the_hold_ends_still_puts_everything_back(monkeypatc
         with signals_held():
             pass
     monkeypatch.setattr(signal, "signal", real)
+    assert _stopping_state() == before
+
+
+def test_a_handler_python_did_not_install_is_left_to_the_mask(monkeypatch):
+    """``signal.getsignal`` gives None for a handler installed outside Python (a host program's), and
+    such a handler cannot be put back from Python: the hold used to retry putting it back for ever, the
+    stop signals blocked. That signal is now held by the mask alone, its handler never replaced."""
+    before = _stopping_state()
+    real_get, real_set = signal.getsignal, signal.signal
+    touched = []
+    monkeypatch.setattr(signal, "getsignal", lambda s: None if s == signal.SIGHUP else real_get(s))
+    monkeypatch.setattr(signal, "signal", lambda s, h: (touched.append(s), real_set(s, h))[1])
+    with signals_held():
+        assert signal.SIGHUP in signal.pthread_sigmask(signal.SIG_BLOCK, ())
+    monkeypatch.undo()
+    assert signal.SIGHUP not in touched and touched  # the other two were replaced and put back
     assert _stopping_state() == before

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import threading
@@ -31,44 +32,62 @@ def signals_held():
         if signum not in noted:
             noted.append(signum)
 
-    # Python runs the handler of a signal that arrived meanwhile inside pthread_sigmask and signal.signal,
-    # after the one has changed the mask and before the other changes the handler: taken first, the mask
-    # is put back whatever the block's entry raises, and each handler is put back even if one raises.
+    # Python runs a signal's handler between bytecodes, and inside pthread_sigmask and signal.signal
+    # (after the one has changed the mask, before the other changes the handler). So the handlers and the
+    # mask to put back are taken before anything changes, and putting them back goes on to the last step
+    # whatever a handler raises meanwhile; what it raised comes after. A handler that Python did not
+    # install (getsignal gives None: a host program's own) cannot be put back from Python: that signal is
+    # held by the mask alone.
     old = signal.pthread_sigmask(signal.SIG_BLOCK, ())
-    previous = {}
+    previous = {s: signal.getsignal(s) for s in STOPPING}
+    previous = {s: h for s, h in previous.items() if h is not None}
+    put_back = [functools.partial(signal.signal, s, h) for s, h in previous.items()]
+    put_back.append(functools.partial(signal.pthread_sigmask, signal.SIG_SETMASK, old))
     raised: list[BaseException] = []
     try:
         signal.pthread_sigmask(signal.SIG_BLOCK, STOPPING)
-        for s in STOPPING:
-            previous[s] = signal.signal(s, note)
+        for s in previous:
+            signal.signal(s, note)
         yield
     finally:
-        for s, handler in previous.items():
-            _made_to_take_effect(raised, signal.signal, s, handler)
-        _made_to_take_effect(raised, signal.pthread_sigmask, signal.SIG_SETMASK, old)
-        for s in noted:
-            handler = previous[s]
-            try:
-                if callable(handler):
-                    handler(s, None)
-                elif handler == signal.SIG_DFL:
-                    os.kill(os.getpid(), s)  # its default action, now that it is no longer blocked
-            except BaseException as err:  # (raised once every noted signal is handed on)
-                raised.append(err)
+        _every_step(raised, put_back, again=True)
+        _every_step(raised, [functools.partial(_hand_on, s, previous[s]) for s in noted], again=False)
         if raised:
             raise raised[0]
 
 
-def _made_to_take_effect(raised: list[BaseException], fn, *args) -> None:
-    """``fn(*args)``, ``signal.signal`` or ``signal.pthread_sigmask``, called until it returns: the
-    exception a signal's handler raises inside it (Python runs handlers there, before the one changes
-    the handler and after the other has changed the mask) is appended to ``raised``."""
-    while True:
+#: How many signals' exceptions putting the handlers and the mask back goes on through.
+MAX_INTERRUPTIONS = 64
+
+
+def _every_step(raised: list[BaseException], steps: list, again: bool) -> None:
+    """Each of ``steps`` (callables) once, in order, whatever a signal's handler raises meanwhile: what
+    it raises is appended to ``raised`` and the steps go on, the one cut short made ``again`` (putting a
+    handler or the mask back twice is the same as once) or taken as done (a noted signal handed on).
+    An error of a step's own (TypeError, ValueError), or more than :data:`MAX_INTERRUPTIONS`
+    interruptions, is raised at once."""
+    pending = list(steps)
+    while pending:
         try:
-            fn(*args)
-            return
-        except BaseException as err:  # (raised by signals_held once everything is put back)
+            while pending:
+                step = pending[0] if again else pending.pop(0)
+                step()
+                if again:
+                    pending.pop(0)
+        except (TypeError, ValueError):
+            raise
+        except BaseException as err:
             raised.append(err)
+            if len(raised) > MAX_INTERRUPTIONS:
+                raise
+
+
+def _hand_on(s: int, handler) -> None:
+    """A signal noted during the hold, handed to the handler it was meant for."""
+    if callable(handler):
+        handler(s, None)
+    elif handler == signal.SIG_DFL:
+        os.kill(os.getpid(), s)  # its default action, now that it is no longer blocked
 
 
 def as_worker() -> None:
