@@ -24,16 +24,17 @@ unexport PYTHONDONTWRITEBYTECODE
 # The kernel's build needs numba and numpy only, the bootstrap's: the other dependencies install
 # meanwhile, by a second pip that may not change those two (constraints.txt), or, where that one
 # fails, after the build without that constraint.
-# The package's dependencies and its `all` extra, read from pyproject.toml:
-requirements = $(PY) -c "import tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; \
-	print('\n'.join(p['dependencies'] + p['optional-dependencies']['all']))"
+# The requirements of the groups named, read from pyproject.toml: `core` the package's own dependencies,
+# any other name an extra's (an extra alone: reinstalling the package would rebuild the kernel).
+requirements = $(PY) -c "import sys, tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; \
+	print('\n'.join(r for g in sys.argv[1:] for r in (p['dependencies'] if g == 'core' else p['optional-dependencies'][g])))" $(1)
 BASE_PACKAGES := pip 'setuptools>=77' 'numba>=0.59' 'numpy>=1.26'
 $(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv --without-pip $(VENV)
 	$(PYTHON) -m pip --python $(PY) install -q --no-compile --upgrade $(BASE_PACKAGES) 2> $(VENV)/bootstrap.log || \
 		($(PY) -m ensurepip > /dev/null && $(PY) -m pip install -q --no-compile --upgrade $(BASE_PACKAGES)) || \
 		(echo "$(PYTHON)'s pip, then ensurepip's, failed; the first said:" >&2; cat $(VENV)/bootstrap.log >&2; exit 1)
-	$(requirements) > $(VENV)/requirements.txt
+	$(call requirements,core all) > $(VENV)/requirements.txt
 	$(PY) -c "from importlib.metadata import version; print('\n'.join(f'{p}=={version(p)}' for p in ('numpy', 'numba')))" \
 		> $(VENV)/constraints.txt
 	($(PY) -m pip install -q --no-compile -r $(VENV)/requirements.txt -c $(VENV)/constraints.txt > $(VENV)/deps.log 2>&1; \
@@ -43,11 +44,8 @@ $(STAMP): pyproject.toml setup.py
 			$(PY) -m pip install -q --no-compile -r $(VENV)/requirements.txt; }
 	touch $(STAMP)
 
-# an extra alone, read from pyproject.toml: reinstalling the package would rebuild the kernel
-extra_requirements = $(PY) -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['optional-dependencies']['$(1)']))"
-
 $(DEV_STAMP): pyproject.toml | $(STAMP)
-	$(call extra_requirements,dev) > $(VENV)/dev-requirements.txt
+	$(call requirements,dev) > $(VENV)/dev-requirements.txt
 	$(PY) -m pip install -q --no-compile -r $(VENV)/dev-requirements.txt
 	touch $(DEV_STAMP)
 
@@ -66,7 +64,7 @@ lint: install $(DEV_STAMP)
 	$(VENV)/bin/ruff check src tests $(wildcard benchmarks) docs
 
 $(DOCS_STAMP): pyproject.toml | $(STAMP)
-	$(call extra_requirements,docs) > $(VENV)/docs-requirements.txt
+	$(call requirements,docs) > $(VENV)/docs-requirements.txt
 	$(PY) -m pip install -q --no-compile -r $(VENV)/docs-requirements.txt
 	touch $(DOCS_STAMP)
 

@@ -39,8 +39,7 @@ def signals_held():
     # install (getsignal gives None: a host program's own) cannot be put back from Python: that signal is
     # held by the mask alone.
     old = signal.pthread_sigmask(signal.SIG_BLOCK, ())
-    previous = {s: signal.getsignal(s) for s in STOPPING}
-    previous = {s: h for s, h in previous.items() if h is not None}
+    previous = {s: h for s in STOPPING if (h := signal.getsignal(s)) is not None}
     put_back = [functools.partial(signal.signal, s, h) for s, h in previous.items()]
     put_back.append(functools.partial(signal.pthread_sigmask, signal.SIG_SETMASK, old))
     raised: list[BaseException] = []
