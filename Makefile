@@ -21,14 +21,14 @@ DEV_STAMP := $(VENV)/.dev-installed
 # pip installs the latest into it; where this Python has no pip (or one older than 22.3, without
 # --python), ensurepip's.
 unexport PYTHONDONTWRITEBYTECODE
-# The kernel's build needs numba and numpy only, the bootstrap's: the other dependencies install
-# meanwhile, by a second pip that may not change those two (constraints.txt), or, where that one
-# fails, after the build without that constraint.
 # The requirements of the groups named, read from pyproject.toml: `core` the package's own dependencies,
 # any other name an extra's (an extra alone: reinstalling the package would rebuild the kernel).
 requirements = $(PY) -c "import sys, tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; \
 	print('\n'.join(r for g in sys.argv[1:] for r in (p['dependencies'] if g == 'core' else p['optional-dependencies'][g])))" $(1)
 BASE_PACKAGES := pip 'setuptools>=77' 'numba>=0.59' 'numpy>=1.26'
+# The kernel's build needs numba and numpy only, the bootstrap's: the other dependencies install
+# meanwhile, by a second pip that may not change those two (constraints.txt), or, where that one
+# fails, after the build without that constraint.
 $(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv --without-pip $(VENV)
 	$(PYTHON) -m pip --python $(PY) install -q --no-compile --upgrade $(BASE_PACKAGES) 2> $(VENV)/bootstrap.log || \

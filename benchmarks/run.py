@@ -27,6 +27,7 @@ sys.path.insert(0, str(HERE))
 
 import formflight as ff  # noqa: E402
 from formflight.sim import layout as L  # noqa: E402
+from formflight.sim import loader  # noqa: E402
 
 TARGETS = {
     "formation_vehicle_steps_per_s": 300_000,
@@ -95,8 +96,7 @@ def machine() -> dict:
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             versions[pkg] = None
-    from formflight.sim import loader as aot
-    k = aot.kernel()
+    k = loader.kernel()
     flags = set()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -379,6 +379,13 @@ def newcomer_env(*also: str) -> dict:
     return {k: v for k, v in os.environ.items() if not k.startswith(drop)}
 
 
+def built_module_meta(folder: Path) -> dict:
+    """The description of the kernel module built into the package folder ``folder``
+    (:func:`formflight.sim.loader.meta_file`); empty where the module was not built."""
+    path = loader.meta_file(folder)
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
 def _cli(args: list[str], env: dict, python: str = sys.executable) -> float:
     t = time.perf_counter()
     subprocess.run([python, "-m", "formflight.cli", *args], env=env, check=True,
@@ -420,8 +427,7 @@ def bench_cold_start() -> dict:
         subprocess.run([py, "-m", "pip", "install", "-q", f"{HERE.parent}[all]"], check=True,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         install_s = time.perf_counter() - t
-        metas = list((venv / "lib").glob("python*/site-packages/formflight/_kernel_aot.json"))
-        meta = json.loads(metas[0].read_text()) if metas else {}  # none where the module was not built
+        meta = built_module_meta(next((venv / "lib").glob("python*/site-packages/formflight")))
         env = newcomer_env()
         env["FORMFLIGHT_KERNEL"] = "aot"  # fail rather than fall back unseen
         first = _cli(["run", "paper-formation", "--out", f"{tmp}/a", "--no-figures"], env, py)
@@ -464,8 +470,7 @@ def bench_make_run() -> dict:
         if done.returncode != 0:
             return {"available": False, "why": f"make run failed (exit {done.returncode}): {done.stderr[-500:]}"}
         install = (clone / ".venv" / ".installed").stat().st_mtime - t0
-        meta_path = clone / "src" / "formflight" / "_kernel_aot.json"  # absent where the module was not built
-        meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+        meta = built_module_meta(clone / "src" / "formflight")
     return {"available": True, "what": "make run on a fresh clone of the committed tree (environment, install with "
                                        "the kernel's build, reproduction into out/)",
             "total_s": total, "install_s": install, "reproduction_s": total - install,

@@ -91,8 +91,7 @@ def prefer_512_bit_vectors(typingctx):
     doubles) unless a function asks for more, as clang's ``-mprefer-vector-width=512`` does
     with this attribute. Only :func:`formflight.sim.lanes.run_group` and the three per-stage
     functions it calls ask (docs/performance.md, "vector width"). On CPUs without AVX-512 the
-    attribute changes nothing. Element-wise
-    arithmetic gives the same bits at any width.
+    attribute changes nothing. Element-wise arithmetic gives the same bits at any width.
     """
 
     def codegen(context, builder, signature, args):
