@@ -223,6 +223,32 @@ def test_an_interrupt_as_the_series_thread_starts_still_waits_for_it(tmp_path, m
     assert _leftovers(tmp_path, keep="") == []
 
 
+def test_the_series_thread_imports_nothing_so_a_held_import_lock_cannot_stop_it(tmp_path):
+    """A signal's exception landing inside importlib on the calling thread can leave CPython's global
+    import lock held by it; the time-series thread then waited for ever importing pyarrow, and the
+    run with it (found by the SIGHUP test on a fresh clone: ``formflight run`` hung for 300 s). The
+    writers' modules are now imported on the calling thread first. Here the lock is held as such an
+    exception leaves it, in a new process (where pyarrow is not imported yet), Parquet and .mat asked for;
+    60 s is 30 times what the write takes."""
+    script = tmp_path / "held_import_lock.py"
+    script.write_text(
+        "import _imp, sys\n"
+        "from formflight.scenarios.files import load\n"
+        "from formflight.study import outputs\n"
+        "from formflight.study.experiment import run_study\n"
+        "sf = load('paper-circle', {'sim.t_final': 0.2, 'compare': ['nststsm']})\n"
+        "study = run_study(sf)\n"
+        "assert 'pyarrow' not in sys.modules and 'scipy.io' not in sys.modules\n"
+        "_imp.acquire_lock()  # as an exception between importlib's acquire and its try leaves it\n"
+        "outputs.write_run(study, sf, __import__('pathlib').Path(sys.argv[1]), figures=False, mat=True)\n"
+        "_imp.release_lock()\n"
+        "print('written')\n")
+    proc = subprocess.run([sys.executable, str(script), str(tmp_path / "d")], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0 and proc.stdout == "written\n", proc.stderr
+    assert {p.suffix for p in (tmp_path / "d" / "timeseries").iterdir()} >= {".parquet", ".mat"}
+
+
 @pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGINT], ids=lambda s: s.name)
 def test_a_signal_whose_exception_surfaces_as_another_still_exits_with_its_status(tmp_path, monkeypatch, sig):
     """A library that catches the signal's exception and fails in its cleanup (matplotlib gave "ValueError:

@@ -239,11 +239,7 @@ class SimResult:
 
     def to_parquet(self, path: str | os.PathLike) -> Path:
         """Write all columns to Parquet (needs pyarrow: ``pip install formflight[io]``); config in the file metadata."""
-        try:
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-        except ImportError as exc:  # pragma: no cover - depends on the install
-            raise ImportError("Parquet export needs pyarrow: pip install 'formflight[io]'") from exc
+        pa, pq = parquet_modules()
         arrays, names = [], []
         for name, col in self.columns().items():
             col = np.ascontiguousarray(col, dtype=np.float64)
@@ -267,11 +263,7 @@ class SimResult:
 
     def to_mat(self, path: str | os.PathLike) -> Path:
         """Write a MATLAB ``.mat`` file: ``time``, one struct per vehicle with each signal as a matrix, and ``config_json``."""
-        try:
-            from scipy.io import savemat
-        except ImportError as exc:  # pragma: no cover - depends on the install
-            raise ImportError("MATLAB export needs scipy: pip install 'formflight[mat]'") from exc
-
+        savemat = mat_writer()
         data: dict[str, object] = {"time": self.time, "config_json": json.dumps(self._meta())}
         fields = matlab_names(self.vehicles)
         for v in self.vehicles:
@@ -282,6 +274,27 @@ class SimResult:
             with open(tmp, "wb") as fh:
                 savemat(fh, data, do_compression=True)
         return p
+
+
+def parquet_modules():
+    """``(pyarrow, pyarrow.parquet)``, what :meth:`SimResult.to_parquet` writes with; an ImportError
+    naming the extra where pyarrow is not installed."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise ImportError("Parquet export needs pyarrow: pip install 'formflight[io]'") from exc
+    return pa, pq
+
+
+def mat_writer():
+    """``scipy.io.savemat``, what :meth:`SimResult.to_mat` writes with; an ImportError naming the extra
+    where scipy is not installed."""
+    try:
+        from scipy.io import savemat
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise ImportError("MATLAB export needs scipy: pip install 'formflight[mat]'") from exc
+    return savemat
 
 
 def _matlab_name(name: str) -> str:

@@ -10,7 +10,7 @@ import signal
 import tempfile
 import threading
 from collections.abc import Callable
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -24,6 +24,7 @@ from ..analysis import tables as T
 from ..core.errors import ConfigError
 from ..core.signals import signals_held
 from ..scenarios.files import ScenarioFile
+from ..sim import result as R
 from . import drawing
 from .experiment import Study
 
@@ -400,6 +401,22 @@ def _write_series(res, base: Path, fmt: str, mat: bool) -> None:
         res.to_mat(base.with_suffix(".mat"))
 
 
+def _import_writers(fmt: str, mat: bool) -> None:
+    """Import, on the calling thread, the modules :func:`_write_series` imports on first use, so that
+    the thread writing the time series imports nothing.
+
+    A signal's exception raised on the calling thread inside an import can leave CPython's global
+    import lock held by that thread (importlib takes it a few bytecodes before the ``try`` that
+    releases it); a thread importing afterwards waits for it for ever, and so does the join that
+    waits for that thread. Where a module is missing, the writer falls back or says so, as before.
+    """
+    import zipfile  # noqa: F401  (numpy's .npz writer, also Parquet's fallback, imports it on first use)
+
+    for load in ([R.parquet_modules] if fmt == "parquet" else []) + ([R.mat_writer] if mat else []):
+        with suppress(ImportError):
+            load()
+
+
 FIGURE_SHARE = 0.8  # of the time writing a run's outputs takes, about the figures' (measured, paper-formation)
 
 
@@ -440,6 +457,7 @@ def _write_run(study: Study, sf: ScenarioFile, tmp: Path, pool, figures: bool, m
 
     def metrics_and_series() -> None:
         report("metrics and time series", 0.0)
+        _import_writers(fmt, mat)  # (here, once the figure workers are forked: it overlaps their drawing)
         with signals_held():  # an interrupt inside submit, as its thread starts, would keep it off the pool's list
             exports.extend(pool.submit(_export, study.results[v.label].thinned(export_every),
                                        tmp / "timeseries" / v.label, fmt, mat) for v in study.variants)
